@@ -1,0 +1,18 @@
+"""Physical components, one a module: parameter sections that carry their own physics.
+
+Components never import assemblies (``jaxsv.valves``, ``jaxsv.systems``); they depend only on
+:mod:`jaxsv.physics`, :mod:`jaxsv.parameters` and one another's data types.
+"""
+
+from .actuator import Actuator as Actuator
+from .controllers import Controller as Controller
+from .feedback_spring import FeedbackSpring as FeedbackSpring
+from .flapper_nozzle import FlapperNozzle as FlapperNozzle
+from .flapper_nozzle import PilotFlows as PilotFlows
+from .sensors import LVDT as LVDT
+from .spool import Spool as Spool
+from .spool_ports import EdgeFlows as EdgeFlows
+from .spool_ports import SpoolPorts as SpoolPorts
+from .supply import Supply as Supply
+from .torque_motor import Armature as Armature
+from .torque_motor import TorqueMotor as TorqueMotor

@@ -1,0 +1,128 @@
+"""Shared physics primitives: smooth ramps and signs, the regularised orifice law, smooth hard
+stops, smooth Coulomb friction and the chamber pressure equation.
+
+Every component calls these; none re-implements them. All are pure, differentiable everywhere
+(finite first derivatives, also at zero pressure drop and zero velocity) and work under
+``jit``/``vmap``/``grad``. Each regularisation width is an argument in the quantity's own unit
+(metres for openings, m/s for velocities), never a bare number.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+__all__ = [
+    "smooth_pos",
+    "smooth_abs",
+    "smooth_sign",
+    "orifice_flow",
+    "laminar_gap_flow",
+    "smooth_stop_force",
+    "coulomb_friction",
+    "chamber_pressure_rate",
+]
+
+
+def smooth_pos(x, width):
+    """Smooth ramp ``max(x, 0)``: ``width * softplus(x / width)``.
+
+    Equals ``x`` for ``x >> width`` and decays to zero like ``width * exp(x / width)`` for
+    ``x << -width``; at ``x = 0`` it is ``width * ln 2``. Units: those of ``x`` and ``width``.
+    """
+    return width * jnp.logaddexp(x / width, 0.0)
+
+
+def smooth_abs(x, width):
+    """Smooth ``|x|``: ``sqrt(x^2 + width^2) - width`` (zero at zero, slope 0 there)."""
+    return jnp.sqrt(x * x + width * width) - width
+
+
+def smooth_sign(x, width):
+    """Smooth ``sign(x)``: ``tanh(x / width)``."""
+    return jnp.tanh(x / width)
+
+
+def orifice_flow(cd, area, hydraulic_diameter, dp, rho, nu, reynolds_critical):
+    """Volume flow through a sharp-edged orifice [m^3/s], positive in the direction of ``dp``.
+
+    Turbulent law (Merritt, "Hydraulic Control Systems", ch. 3, orifice flow; seed 000 eq. 13)
+    ``Q = cd * A * sqrt(2 |dp| / rho) * sign(dp)`` blended smoothly into laminar flow near zero::
+
+        Q = cd * A * sqrt(2 / rho) * dp / (dp^2 + p_cr^2)^(1/4)
+
+    with the transition pressure ``p_cr = (rho / 2) * (Re_cr * nu / (cd * D_h))^2``, where the
+    jet Reynolds number ``v D_h / nu`` reaches ``Re_cr`` (the definition of the Simscape
+    "Fixed Orifice" block; Re_cr ~ 10-12 for sharp edges). Far from zero (``|dp| >> p_cr``) this
+    is the turbulent law to ``O((p_cr / dp)^2)``; near zero it is linear in ``dp`` (laminar),
+    so the derivative is finite everywhere. Written as ``dp * D_h / (dp^2 D_h^4 + c^2)^(1/4)``
+    so that a closing orifice (``D_h -> 0``) goes smoothly to zero flow.
+
+    Args:
+        cd: discharge coefficient [-].
+        area: flow area [m^2], >= 0.
+        hydraulic_diameter: 4 * area / wetted perimeter [m], >= 0.
+        dp: pressure drop, upstream minus downstream [Pa].
+        rho: density [kg/m^3].
+        nu: kinematic viscosity [m^2/s].
+        reynolds_critical: jet Reynolds number of the laminar-turbulent transition [-], > 0.
+    """
+    c = 0.5 * rho * (reynolds_critical * nu / cd) ** 2  # p_cr * D_h^2 [Pa m^2]
+    dh2 = hydraulic_diameter * hydraulic_diameter
+    return cd * area * jnp.sqrt(2.0 / rho) * dp * hydraulic_diameter / (
+        (dp * dp * dh2 * dh2 + c * c) ** 0.25
+    )
+
+
+def laminar_gap_flow(width, clearance, length, dp, mu):
+    """Laminar leakage through a thin annular (or slot) gap [m^3/s] (Merritt ch. 3, flow
+    between parallel plates): ``Q = width * c^3 * dp / (12 * mu * L)``.
+
+    Args:
+        width: gap width normal to the flow (pi*d for a full annulus) [m].
+        clearance: radial clearance c [m].
+        length: length of the sealing land along the flow [m], > 0.
+        dp: pressure drop [Pa].
+        mu: dynamic viscosity [Pa s].
+    """
+    return width * clearance**3 * dp / (12.0 * mu * length)
+
+
+def smooth_stop_force(x, v, x_max, stiffness, damping, width):
+    """Force of a pair of symmetric end stops at ``+-x_max`` [N] (or [N m] for rotations).
+
+    A stiff spring ``stiffness * penetration`` plus a damper ``damping * v`` that engage
+    smoothly: penetration is ``smooth_pos(|x| - x_max, width)`` on each side, and the damper is
+    weighted by the logistic of the penetration, so the force is C-infinity in ``x`` and ``v``
+    (JAX_NOTES sec. 4, route (a): a smooth penalty rather than events). ``width`` [m] is the
+    contact compliance length over which the stop engages; the force opposes penetration.
+    """
+    pen_hi = smooth_pos(x - x_max, width)
+    pen_lo = smooth_pos(-x - x_max, width)
+    w_hi = jnp.exp(-jnp.logaddexp(0.0, -(x - x_max) / width))  # logistic weight
+    w_lo = jnp.exp(-jnp.logaddexp(0.0, (x + x_max) / width))
+    return -stiffness * (pen_hi - pen_lo) - damping * v * (w_hi + w_lo)
+
+
+def coulomb_friction(v, force, velocity_width):
+    """Smooth Coulomb friction [N]: ``-force * tanh(v / velocity_width)`` (JAX_NOTES sec. 4).
+
+    ``velocity_width`` [m/s] is the velocity below which friction falls off linearly
+    (a viscous approximation of sticking); keep it well below the velocities of interest.
+    """
+    return -force * jnp.tanh(v / velocity_width)
+
+
+def chamber_pressure_rate(beta, volume, net_inflow, volume_rate):
+    """Pressure rate of a compressible oil volume [Pa/s] (Merritt ch. 3, continuity with
+    compressibility; seed 000 eqs. 6, 7, 10, 11)::
+
+        dP/dt = beta / V * (Q_in - dV/dt)
+
+    Args:
+        beta: effective bulk modulus at the chamber pressure [Pa].
+        volume: current chamber volume [m^3], > 0.
+        net_inflow: volume flow into the chamber, all ports and leaks summed [m^3/s]
+            (flow positive into the volume: the project's one sign convention).
+        volume_rate: dV/dt from the moving boundary [m^3/s].
+    """
+    return beta / volume * (net_inflow - volume_rate)

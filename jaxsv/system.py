@@ -1,0 +1,116 @@
+"""The one interface every system offers, and the state layout that parts build it from.
+
+A :class:`System` is pure structure (which parts, which port condition, which drive): it holds
+no numbers. Numbers live in a parameter set (see :mod:`jaxsv.parameters`) passed to every
+method, so one system serves a whole vmapped batch of parameter sets, and a new value never
+recompiles. :func:`jaxsv.simulate` and the analysis functions know a system only through this
+interface:
+
+========================  ===============================================================
+``state_names``           names of the flat state vector's entries, in order
+``state_units``           their SI units
+``state_scales(p)``       typical magnitudes; the solver works on ``x / scale``
+``input_names``           named input channels (a system may have several: 4 coils...)
+``input_units``           their SI units
+``input_defaults``        channels that may be omitted, with their constant value
+``output_units``          named outputs and their SI units
+``initial_state(p)``      the state at rest with all inputs at zero
+``rhs(t, x, u, p)``       dx/dt, with ``u`` a dict channel -> value at time ``t``
+``outputs(t, x, u, p)``   dict output name -> value
+========================  ===============================================================
+
+Larger systems are assembled from *parts* (a valve, a load, a sensor, a controller) that each
+own a piece of the state: a part declares ``state_units`` (an ordered dict name -> unit), and
+:class:`StateLayout` concatenates the parts' states so that nobody writes an index table by
+hand. Inside a right-hand side the flat state is unpacked into a dict of named scalars and the
+derivatives are packed back in the same order.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping, Sequence
+
+import equinox as eqx
+import jax.numpy as jnp
+
+__all__ = ["System", "StateLayout"]
+
+
+class StateLayout:
+    """Ordered, unique state names with their units; packs and unpacks flat state vectors."""
+
+    def __init__(self, parts: Sequence[Mapping[str, str]]):
+        units: dict[str, str] = {}
+        for part in parts:
+            for name, unit in part.items():
+                if name in units:
+                    raise ValueError(f"state name {name!r} is declared by two parts")
+                units[name] = unit
+        self.units = units
+        self.names = tuple(units)
+        self.index = {n: i for i, n in enumerate(self.names)}
+
+    def unpack(self, x) -> dict:
+        """Flat state vector -> dict of named entries."""
+        return {n: x[i] for i, n in enumerate(self.names)}
+
+    def pack(self, values: Mapping) -> jnp.ndarray:
+        """Dict with exactly the layout's names -> flat float64 vector in layout order."""
+        missing = [n for n in self.names if n not in values]
+        extra = [n for n in values if n not in self.index]
+        if missing or extra:
+            raise ValueError(f"state dict mismatch: missing {missing}, unexpected {extra}")
+        return jnp.stack([jnp.asarray(values[n], dtype=jnp.float64) for n in self.names])
+
+
+class System(eqx.Module):
+    """Abstract base of every simulatable system (see the module docstring)."""
+
+    @property
+    @abc.abstractmethod
+    def state_units(self) -> dict[str, str]:
+        """Ordered dict state name -> SI unit."""
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return tuple(self.state_units)
+
+    @property
+    @abc.abstractmethod
+    def input_units(self) -> dict[str, str]:
+        """Ordered dict input channel -> SI unit."""
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        return tuple(self.input_units)
+
+    @property
+    def input_defaults(self) -> dict[str, float]:
+        """Channels that may be left out of the inputs, with the constant they then take."""
+        return {}
+
+    @property
+    @abc.abstractmethod
+    def output_units(self) -> dict[str, str]:
+        """Ordered dict output name -> SI unit."""
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return tuple(self.output_units)
+
+    @abc.abstractmethod
+    def state_scales(self, params) -> jnp.ndarray:
+        """Typical magnitude of each state [state units], all > 0."""
+
+    @abc.abstractmethod
+    def initial_state(self, params) -> jnp.ndarray:
+        """State at rest with every input at zero [state units]."""
+
+    @abc.abstractmethod
+    def rhs(self, t, x, u: Mapping, params) -> jnp.ndarray:
+        """State derivative dx/dt at time ``t`` [s] with input values ``u``."""
+
+    @abc.abstractmethod
+    def outputs(self, t, x, u: Mapping, params) -> dict:
+        """Named outputs at time ``t``."""
