@@ -3,10 +3,12 @@ with diffrax and returns named outputs at the requested times.
 
 * The solver works on scaled states ``z = x / system.state_scales(params)``, so one relative and
   one absolute tolerance mean the same for a 2e7 Pa pressure and a 2e-4 m spool.
-* Default: explicit Tsit5 with a PI step-size controller (chosen by measurement: it is the
-  fastest adaptive solver on the two-stage valve loops and finishes every paper scenario,
-  the broken feedback spring included; see README "Solver choice"). ``Kvaerno5`` and others are
-  a setting away (:class:`SolverSettings`).
+* Default: explicit Tsit5 with a PI step-size controller, chosen by measurement: it is the
+  fastest adaptive solver on the two-stage valve loops and finishes every paper scenario, the
+  broken feedback spring and the stops included. A system can ask for another
+  (``system.default_solver``): blocked ports, whose pressures settle in microseconds, take the
+  implicit Kvaerno5 (7x faster there). See README "Solver choice". Any diffrax Runge-Kutta
+  solver listed in :class:`SolverSettings` is a setting away.
 * Known input discontinuities (step times) are passed to the step-size controller as jump times.
 * Works under ``jax.jit``, ``jax.vmap`` and ``jax.grad``; compiled once per (system, solver,
   input structure, number of output times): new parameter values, input values or tolerances
@@ -18,6 +20,7 @@ with diffrax and returns named outputs at the requested times.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Literal
 
@@ -52,8 +55,9 @@ class SolverSettings(eqx.Module):
     """How to integrate.
 
     Attributes:
-        solver: one of ``tsit5`` (default), ``dopri5``, ``dopri8``, ``heun``, ``kvaerno3``,
-            ``kvaerno4``, ``kvaerno5``.
+        solver: one of ``tsit5``, ``dopri5``, ``dopri8``, ``heun``, ``kvaerno3``,
+            ``kvaerno4``, ``kvaerno5``; ``None`` (default) takes ``system.default_solver``
+            (explicit ``tsit5``, or the stiff ``kvaerno5`` for blocked ports).
         rtol, atol: tolerances on the scaled states (so ``atol`` is relative to each state's
             scale).
         pcoeff, icoeff: PID controller coefficients (the notes' "moderately hard" choice).
@@ -62,11 +66,11 @@ class SolverSettings(eqx.Module):
         adjoint: ``"checkpoint"`` (reverse mode: ``grad``, ``jacrev``, optax), ``"forward"``
             (forward mode: ``jacfwd``, ``jvp``, Gauss-Newton / Levenberg-Marquardt) or
             ``"direct"`` (both, slower).
-        checkpoints: checkpoints of the reverse-mode adjoint; ``None`` stores every step
-            (exact, and cheap for these small states).
+        checkpoints: checkpoints of the reverse-mode adjoint; ``None`` lets diffrax choose
+            (about log(max_steps) of them: little memory, some recomputation; exact either way).
     """
 
-    solver: str = eqx.field(static=True, default="tsit5")
+    solver: str | None = eqx.field(static=True, default=None)
     rtol: jnp.ndarray = eqx.field(converter=lambda x: jnp.asarray(x, dtype=jnp.float64), default=1e-6)
     atol: jnp.ndarray = eqx.field(converter=lambda x: jnp.asarray(x, dtype=jnp.float64), default=1e-8)
     pcoeff: float = eqx.field(static=True, default=0.4)
@@ -77,7 +81,7 @@ class SolverSettings(eqx.Module):
     checkpoints: int | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
-        if self.solver not in _SOLVERS:
+        if self.solver is not None and self.solver not in _SOLVERS:
             raise ValueError(f"unknown solver {self.solver!r}; choose from {sorted(_SOLVERS)}")
         if self.adjoint not in ("checkpoint", "forward", "direct"):
             raise ValueError(f"adjoint must be 'checkpoint', 'forward' or 'direct', got {self.adjoint!r}")
@@ -87,7 +91,7 @@ class SolverSettings(eqx.Module):
             return diffrax.ForwardMode()
         if self.adjoint == "direct":
             return diffrax.DirectAdjoint()
-        return diffrax.RecursiveCheckpointAdjoint(checkpoints=self.checkpoints or self.max_steps)
+        return diffrax.RecursiveCheckpointAdjoint(checkpoints=self.checkpoints)
 
 
 class SimulationResult(eqx.Module):
@@ -242,7 +246,10 @@ def simulate(
     require_x64()
     if not isinstance(system, System):
         raise TypeError(f"system must be a jaxsv System (OpenLoop, ClosedLoop, ...), got {type(system).__name__}")
+    system.check_params(params)
     settings = SolverSettings() if settings is None else settings
+    if settings.solver is None:
+        settings = dataclasses.replace(settings, solver=system.default_solver)
     sig = normalize_inputs(system, inputs)
     ts = jnp.asarray(times, dtype=jnp.float64)
     if ts.ndim != 1 or ts.shape[0] < 2:

@@ -13,6 +13,7 @@ interface:
 ``input_names``           named input channels (a system may have several: 4 coils...)
 ``input_units``           their SI units
 ``input_defaults``        channels that may be omitted, with their constant value
+``default_solver``        the solver measured best for this system (a setting, not a rule)
 ``output_units``          named outputs and their SI units
 ``initial_state(p)``      the state at rest with all inputs at zero
 ``rhs(t, x, u, p)``       dx/dt, with ``u`` a dict channel -> value at time ``t``
@@ -98,6 +99,14 @@ class System(eqx.Module):
     @property
     def output_names(self) -> tuple[str, ...]:
         return tuple(self.output_units)
+
+    @property
+    def default_solver(self) -> str:
+        """The solver :func:`jaxsv.simulate` uses unless told otherwise (chosen by measurement)."""
+        return "tsit5"
+
+    def check_params(self, params) -> None:
+        """Raise ``TypeError`` if ``params`` is not a parameter set this system can use."""
 
     @abc.abstractmethod
     def state_scales(self, params) -> jnp.ndarray:

@@ -69,6 +69,7 @@ class BlockedPorts(eqx.Module):
     input_units = {}
     input_defaults = {}
     output_units = {"P_A": "Pa", "P_B": "Pa"}
+    preferred_solver = "kvaerno5"  # port pressures settle in microseconds: stiff
 
     def scales(self, p, ctx):
         return {"P_A": ctx.Ps, "P_B": ctx.Ps}
@@ -181,7 +182,7 @@ class _Assembly(System):
             merged.update(part.rest(params, ctx))
         return self._layout.pack(merged)
 
-    def _check_params(self, params):
+    def check_params(self, params):
         expected = getattr(self.valve, "params_type", None)
         if expected is not None and not isinstance(params, expected):
             raise TypeError(
@@ -201,6 +202,10 @@ class OpenLoop(_Assembly):
         return (self.valve, self.load)
 
     @property
+    def default_solver(self):
+        return getattr(self.load, "preferred_solver", "tsit5")
+
+    @property
     def input_units(self):
         return {**self.valve.drive_units, **self.load.input_units}
 
@@ -213,7 +218,6 @@ class OpenLoop(_Assembly):
         return {**self.valve.output_units, **self.load.output_units, **_PORT_OUTPUTS}
 
     def _evaluate(self, t, x, u: Mapping, params):
-        self._check_params(params)
         ctx = hydraulic_context(params)
         s = self._layout.unpack(x)
         P_A, P_B = self.load.pressures(s, u, params, ctx)
@@ -288,7 +292,6 @@ class ClosedLoop(_Assembly):
         }
 
     def _evaluate(self, t, x, u, params):
-        self._check_params(params)
         ctx = hydraulic_context(params)
         s = self._layout.unpack(x)
         c = params.controller

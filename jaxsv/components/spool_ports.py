@@ -16,10 +16,12 @@ B -> T    x_v - lap_BT        P_B - Pr
 A positive lap is an overlap, a negative one an underlap (a worn edge grows underlap). The
 opening is smoothed over ``edge_radius`` (a real edge is rounded), and each edge flows as a
 regularised orifice (:func:`jaxsv.physics.orifice_flow`, area ``w h``, hydraulic diameter
-``2 h``) plus laminar leakage through the radial clearance ``c_r`` across the covered land
-(:func:`jaxsv.physics.laminar_gap_flow`, land length ``|h|`` when covered). The leakage length
-never falls below ``l_0 = 32 c_r / (12 pi)``, chosen so that a zero-lap valve at the null leaks
-exactly Merritt's critical-centre value ``Q_l = pi w c_r^2 Ps / (32 mu)`` in total.
+``2 h``) plus laminar leakage through the radial clearance ``c_r``
+(:func:`jaxsv.physics.laminar_gap_flow`) over the length ``|h| + l_0``: the covered land when
+the edge is closed; when it opens, the clearance no longer forms a path of its own and its share
+fades the same way (a modelling choice: it keeps the open-edge flow the orifice law's). The
+length ``l_0 = 32 c_r / (12 pi)`` makes a zero-lap valve at the null leak exactly Merritt's
+critical-centre value ``Q_l = pi w c_r^2 Ps / (32 mu)`` in total.
 
 Conventions: ``Q_A`` flows out of port A into the load, ``Q_B`` flows from the load back into
 port B (seed 000 eqs. 10-11), so steady flow through a leak-free load has ``Q_A = Q_B``.
@@ -32,7 +34,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from ..parameters import Section, parameter
-from ..physics import laminar_gap_flow, orifice_flow, smooth_pos
+from ..physics import laminar_gap_flow, orifice_flow, smooth_abs, smooth_pos
 
 __all__ = ["SpoolPorts", "EdgeFlows"]
 
@@ -94,7 +96,7 @@ class SpoolPorts(Section):
             h_open = smooth_pos(h, self.edge_radius)
             area = self.w * h_open
             turbulent = orifice_flow(self.Cd, area, 2.0 * h_open, dp, oil.rho, oil.nu, self.Re_cr)
-            land = smooth_pos(-h, self.edge_radius) + l0
+            land = smooth_abs(h, self.edge_radius) + l0
             Q.append(turbulent + laminar_gap_flow(self.w, self.c_r, land, dp, oil.mu))
             A.append(area)
         return EdgeFlows(tuple(Q), tuple(A), drops)

@@ -1,0 +1,88 @@
+"""Writing results at the edge: CSV files with the unit in every header, in the units bench
+sheets use (mA, mm, MPa, L/min), and never over a user's existing file.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from . import units
+
+__all__ = ["DISPLAY_UNITS", "display_unit", "to_display", "write_csv", "check_writable", "result_columns"]
+
+DISPLAY_UNITS = {
+    "A": "mA",
+    "rad": "mrad",
+    "rad/s": "rad/s",
+    "m": "mm",
+    "m/s": "mm/s",
+    "Pa": "MPa",
+    "m^3/s": "L/min",
+    "V": "V",
+    "N": "N",
+    "N m": "N m",
+    "s": "s",
+}
+"""Display unit for each SI unit (outputs not listed stay SI)."""
+
+_SPECIAL = {"x_f": "um"}  # the flapper moves micrometres
+
+
+def display_unit(name: str, si: str) -> str:
+    """The unit an output ``name`` of SI unit ``si`` is shown in."""
+    return _SPECIAL.get(name, DISPLAY_UNITS.get(si, si))
+
+
+def to_display(name: str, values, si: str):
+    """``(values in display unit, display unit)``."""
+    unit = display_unit(name, si)
+    return units.from_si(np.asarray(values), unit) if unit != si else np.asarray(values), unit
+
+
+def check_writable(path, overwrite: bool = False) -> Path:
+    """Refuse to replace an existing file unless ``overwrite``; check the folder exists."""
+    p = Path(path)
+    if p.exists() and not overwrite:
+        raise FileExistsError(f"{p} exists; refusing to overwrite it (choose another name or pass --overwrite)")
+    if not p.parent.exists():
+        raise FileNotFoundError(f"folder {p.parent} does not exist")
+    return p
+
+
+def write_csv(path, columns: Mapping[str, np.ndarray], *, overwrite: bool = False) -> Path:
+    """Write equal-length columns (headers already carry their units) atomically."""
+    p = check_writable(path, overwrite)
+    arrays = [np.asarray(v, dtype=float).ravel() for v in columns.values()]
+    n = {a.size for a in arrays}
+    if len(n) != 1:
+        raise ValueError(f"columns have different lengths {sorted(n)}")
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(list(columns))
+            for row in zip(*arrays):
+                w.writerow([f"{x:.10g}" for x in row])
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return p
+
+
+def result_columns(result, names=None) -> dict:
+    """CSV columns of a :class:`jaxsv.SimulationResult`: ``time_s`` then each output in its
+    display unit, headers like ``x_v_mm``."""
+    si_units = dict(result.output_units)
+    cols = {"time_s": np.asarray(result.times)}
+    for name in names or si_units:
+        values, unit = to_display(name, result[name], si_units[name])
+        cols[units.header(name, unit)] = values
+    return cols

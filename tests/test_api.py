@@ -1,0 +1,48 @@
+"""Every documented public name imports; misspelt options are refused, not ignored."""
+
+import importlib
+
+import pytest
+
+import jaxsv
+
+MODULES = ["jaxsv", "jaxsv.physics", "jaxsv.fluids", "jaxsv.parameters", "jaxsv.units", "jaxsv.signals", "jaxsv.faults",
+           "jaxsv.simulate", "jaxsv.system", "jaxsv.systems", "jaxsv.components", "jaxsv.valves", "jaxsv.params",
+           "jaxsv.io", "jaxsv.plotting", "jaxsv.cli", "identification"]
+
+
+@pytest.mark.parametrize("module", MODULES)
+def test_public_names_import(module):
+    m = importlib.import_module(module)
+    for name in getattr(m, "__all__", []):
+        assert hasattr(m, name), f"{module}.{name}"
+
+
+def test_misspelt_options_are_refused(moog31, open_loop):
+    with pytest.raises(TypeError):
+        jaxsv.SolverSettings(rtoll=1e-6)
+    with pytest.raises(ValueError, match="unknown solver 'rk45'"):
+        jaxsv.SolverSettings(solver="rk45")
+    with pytest.raises(ValueError, match="unknown input channel"):
+        jaxsv.simulate(open_loop, moog31, {"voltag": jaxsv.signals.Step(1.0)}, [0.0, 1e-3])
+    with pytest.raises(ValueError, match="drive must be"):
+        jaxsv.TwoStageValve(drive="pwm")
+    with pytest.raises(TypeError, match="needs TwoStageParams"):
+        jaxsv.simulate(open_loop, moog31.spool, jaxsv.signals.Step(1.0), [0.0, 1e-3])
+
+
+def test_simulation_failure_is_a_clear_error(moog31, open_loop):
+    with pytest.raises(jaxsv.SimulationError, match=r"failed at t = .* after \d+ steps .*max_steps"):
+        jaxsv.simulate(open_loop, moog31, jaxsv.signals.Step(2.5, start=1e-3), [0.0, 0.02],
+                       settings=jaxsv.SolverSettings(max_steps=50))
+
+
+def test_failed_points_in_a_batch_are_flagged_not_hidden(moog31, open_loop):
+    import jax
+    import jax.numpy as jnp
+
+    batch = jax.vmap(lambda k: jaxsv.parameters.replace(moog31, "feedback_spring.Kf", k))(jnp.array([2500.0, 0.0]))
+    res = jaxsv.simulate_batch(open_loop, batch, jaxsv.signals.Step(2.5, start=1e-3), jnp.linspace(0, 0.05, 6),
+                               settings=jaxsv.SolverSettings(max_steps=1500))
+    assert bool(res.ok[0]) and not bool(res.ok[1])
+    assert not bool(jnp.all(jnp.isfinite(res.states[1])))  # unreached times are not disguised as data

@@ -1,0 +1,95 @@
+"""jit, vmap and grad through simulate: equal to eager runs, loops and finite differences."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxsv
+from jaxsv import parameters as P
+from jaxsv.signals import Step
+
+TS = jnp.linspace(0.0, 0.01, 41)
+FREE = ["feedback_spring.Kf", "spool.Bv", "armature.Ka", "pilot.xf0", "torque_motor.M0", "spool.Mv"]
+
+
+TIGHT = jaxsv.SolverSettings(rtol=1e-10, atol=1e-12)
+
+
+def test_jit_equals_eager(moog31, open_loop):
+    """Equal to the solver's tolerance (the compiled programs differ in rounding, and adaptive
+    steps amplify rounding to the tolerance level; nothing larger)."""
+    eager = jaxsv.simulate(open_loop, moog31, Step(2.5, start=1e-3), TS, settings=TIGHT)
+    jitted = jax.jit(lambda p: jaxsv.simulate(open_loop, p, Step(2.5, start=1e-3), TS, settings=TIGHT).states)(moog31)
+    scale = open_loop.state_scales(moog31)
+    np.testing.assert_allclose(jitted / scale, eager.states / scale, rtol=0, atol=1e-8)
+
+
+def test_vmap_equals_loop(moog31, open_loop):
+    kf = jnp.array([800.0, 2500.0, 4000.0])
+    batch = jax.vmap(lambda k: P.replace(moog31, "feedback_spring.Kf", k))(kf)
+    res = jaxsv.simulate_batch(open_loop, batch, Step(2.5, start=1e-3), TS)
+    assert res.states.shape == (3, TS.size, len(open_loop.state_names))
+    assert bool(jnp.all(res.ok))
+    for i, k in enumerate(kf):
+        single = jaxsv.simulate(open_loop, P.replace(moog31, "feedback_spring.Kf", k), Step(2.5, start=1e-3), TS)
+        np.testing.assert_allclose(res.states[i], single.states, rtol=1e-9, atol=1e-14)
+
+
+def _loss(theta, moog31, system, settings):
+    p = moog31
+    for n, v in zip(FREE, theta):
+        p = P.replace(p, n, v)
+    r = jaxsv.simulate(system, p, Step(0.5, start=1e-3), TS, settings=settings)
+    return jnp.sum((r["x_p"] / 1e-4) ** 2) + jnp.sum((r["x_v"] / 1e-5) ** 2)
+
+
+@pytest.fixture(scope="module")
+def fd_gradient(moog31, closed_loop):
+    """Fourth-order central differences at a step of 1 % (truncation ~1e-8) of a solve at
+    rtol 1e-12 (the adaptive-step noise divided by the step stays below 1e-7)."""
+    theta = jnp.array([float(P.get(moog31, n)) for n in FREE])
+    f = jax.jit(lambda th: _loss(th, moog31, closed_loop, jaxsv.SolverSettings(rtol=1e-12, atol=1e-14)))
+    g = []
+    for i in range(len(FREE)):
+        h = float(theta[i]) * 1e-2
+        e = jnp.zeros_like(theta).at[i].set(h)
+        g.append((-f(theta + 2 * e) + 8 * f(theta + e) - 8 * f(theta - e) + f(theta - 2 * e)) / (12 * h))
+    return theta, np.array(g)
+
+
+@pytest.mark.parametrize("mode", ["forward", "checkpoint"])
+def test_gradients_match_finite_differences(moog31, closed_loop, fd_gradient, mode):
+    theta, g_fd = fd_gradient
+    settings = jaxsv.SolverSettings(rtol=1e-10, atol=1e-12, adjoint=mode)
+    # the exact derivative of the discrete solution (step sizes held fixed, as diffrax does)
+    loss = lambda th: _loss(th, moog31, closed_loop, settings)
+    g = jax.jacfwd(loss)(theta) if mode == "forward" else jax.grad(loss)(theta)
+    np.testing.assert_allclose(g, g_fd, rtol=5e-6)
+
+
+def test_second_call_with_new_values_does_not_recompile(moog31):
+    traces = []
+
+    class Counting(jaxsv.OpenLoop):
+        def rhs(self, t, x, u, params):
+            traces.append(1)
+            return super().rhs(t, x, u, params)
+
+    system = Counting(jaxsv.TwoStageValve())
+    jaxsv.simulate(system, moog31, Step(2.5, start=1e-3), TS)
+    n = len(traces)
+    assert n > 0
+    p2 = P.replace(moog31, "spool.Mv", 3e-3)
+    jaxsv.simulate(system, p2, Step(1.0, start=2e-3), TS, settings=jaxsv.SolverSettings(rtol=1e-7))
+    assert len(traces) == n, "new parameter, input and tolerance values must not retrace"
+
+
+def test_fault_magnitude_gradient_is_finite_and_signed(moog31, open_loop):
+    """d(null spool position)/d(clog fraction) by reverse mode: positive (the null shifts +)."""
+    def null_shift(m):
+        p = jaxsv.apply_fault(moog31, "nozzle_clog_left", m)
+        return jaxsv.simulate(open_loop, p, Step(0.0), TS).outputs["x_v"][-1]
+
+    g = jax.grad(null_shift)(0.1)
+    assert np.isfinite(g) and g > 0
