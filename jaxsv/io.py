@@ -34,14 +34,17 @@ DISPLAY_UNITS = {
 _SPECIAL = {"x_f": "um"}  # the flapper moves micrometres
 
 
-def display_unit(name: str, si: str) -> str:
-    """The unit an output ``name`` of SI unit ``si`` is shown in."""
+def display_unit(name: str, si: str, override: dict | None = None) -> str:
+    """The unit an output ``name`` of SI unit ``si`` is shown in (``override`` maps names to
+    units for one plot or file)."""
+    if override and name in override:
+        return override[name]
     return _SPECIAL.get(name, DISPLAY_UNITS.get(si, si))
 
 
-def to_display(name: str, values, si: str):
+def to_display(name: str, values, si: str, override: dict | None = None):
     """``(values in display unit, display unit)``."""
-    unit = display_unit(name, si)
+    unit = display_unit(name, si, override)
     return units.from_si(np.asarray(values), unit) if unit != si else np.asarray(values), unit
 
 

@@ -44,9 +44,11 @@ def plot_time_histories(
     title: str = "",
     overwrite: bool = False,
     limits: dict | None = None,
+    display_units: dict | None = None,
 ):
     """One panel per output name, time in ms, each result (or each row of a batched result) a
-    curve. ``limits`` maps an output name to SI values drawn as dashed lines (hard stops)."""
+    curve. ``limits`` maps an output name to SI values drawn as dashed lines (hard stops);
+    ``display_units`` overrides the unit an output is shown in (``{"x_p": "um"}``)."""
     p = check_writable(path, overwrite)
     results = list(results) if isinstance(results, (list, tuple)) else [results]
     fig, axes = plt.subplots(len(names), 1, figsize=(7.5, 1.9 * len(names) + 0.8), sharex=True, squeeze=False)
@@ -63,12 +65,12 @@ def plot_time_histories(
     for ax, name in zip(axes[:, 0], names):
         for k, (r, t, i) in enumerate(curves):
             y = np.asarray(r[name] if i is None else r[name][i])
-            yd, unit = to_display(name, y, units_of[name])
+            yd, unit = to_display(name, y, units_of[name], display_units)
             color = cmap(k / max(len(curves) - 1, 1)) if len(curves) > 1 else "C0"
             lab = labels[k] if labels is not None and k < len(labels) else None
             ax.plot(t * 1e3, yd, color=color, lw=1.3, label=lab)
         for lim in (limits or {}).get(name, ()):
-            ax.axhline(to_display(name, lim, units_of[name])[0], color="0.5", ls="--", lw=0.8)
+            ax.axhline(to_display(name, lim, units_of[name], display_units)[0], color="0.5", ls="--", lw=0.8)
         ax.set_ylabel(f"{LABELS.get(name, name)}\n[{unit}]")
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("time [ms]")

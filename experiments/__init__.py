@@ -1,0 +1,1 @@
+"""Scripts that reproduce the source papers' figures and tables, and the benchmarks."""

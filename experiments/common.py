@@ -1,0 +1,47 @@
+"""Helpers shared by the experiment scripts: 64-bit JAX, the results folder, CSV columns of
+batched results, and the markdown notes.
+
+Each script writes into ``experiments/results/`` (its own folder, so it replaces its own
+earlier output) unless ``--out DIR`` names another folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+from jaxsv import io, units  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def output_dir(description: str) -> Path:
+    """Parse ``--out`` and return the folder to write into (created if missing)."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--out", type=Path, default=RESULTS, help=f"output folder [{RESULTS}]")
+    out = ap.parse_args().out
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def batch_columns(result, names, labels) -> dict:
+    """CSV columns ``time_s`` and ``<output>_<unit>_<label>`` for each case of a batch."""
+    si = dict(result.output_units)
+    t = np.asarray(result.times)
+    cols = {"time_s": t[0] if t.ndim > 1 else t}
+    for name in names:
+        for i, lab in enumerate(labels):
+            values, unit = io.to_display(name, result[name][i], si[name])
+            cols[f"{units.header(name, unit)}_{lab}"] = values
+    return cols
+
+
+def write_note(path: Path, title: str, body: str) -> None:
+    path.write_text(f"# {title}\n\n{body.strip()}\n")
+    print(f"wrote {path}")
