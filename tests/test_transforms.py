@@ -10,10 +10,8 @@ from jaxsv import parameters as P
 from jaxsv.signals import Step
 
 TS = jnp.linspace(0.0, 0.01, 41)
-FREE = ["feedback_spring.Kf", "spool.Bv", "armature.Ka", "pilot.xf0", "torque_motor.M0", "spool.Mv"]
-
-
 TIGHT = jaxsv.SolverSettings(rtol=1e-10, atol=1e-12)
+FREE = ["feedback_spring.Kf", "spool.Bv", "armature.Ka", "pilot.xf0", "torque_motor.M0", "spool.Mv"]
 
 
 def test_jit_equals_eager(moog31, open_loop):
@@ -26,14 +24,17 @@ def test_jit_equals_eager(moog31, open_loop):
 
 
 def test_vmap_equals_loop(moog31, open_loop):
+    """Each point keeps its own adaptive steps; equal to the tolerance, as for jit."""
     kf = jnp.array([800.0, 2500.0, 4000.0])
     batch = jax.vmap(lambda k: P.replace(moog31, "feedback_spring.Kf", k))(kf)
-    res = jaxsv.simulate_batch(open_loop, batch, Step(2.5, start=1e-3), TS)
+    res = jaxsv.simulate_batch(open_loop, batch, Step(2.5, start=1e-3), TS, settings=TIGHT)
     assert res.states.shape == (3, TS.size, len(open_loop.state_names))
     assert bool(jnp.all(res.ok))
+    scale = open_loop.state_scales(moog31)
     for i, k in enumerate(kf):
-        single = jaxsv.simulate(open_loop, P.replace(moog31, "feedback_spring.Kf", k), Step(2.5, start=1e-3), TS)
-        np.testing.assert_allclose(res.states[i], single.states, rtol=1e-9, atol=1e-14)
+        single = jaxsv.simulate(open_loop, P.replace(moog31, "feedback_spring.Kf", k), Step(2.5, start=1e-3), TS, settings=TIGHT)
+        np.testing.assert_allclose(res.states[i] / scale, single.states / scale, rtol=0, atol=1e-8)
+        assert int(res.num_steps[i]) == pytest.approx(int(single.num_steps), rel=0.02)
 
 
 def _loss(theta, moog31, system, settings):
