@@ -28,11 +28,11 @@ from . import valves as valves
 from .faults import apply_fault as apply_fault
 from .faults import apply_faults as apply_faults
 from .faults import list_faults as list_faults
+from .parameters import ParameterError as ParameterError
 from .params import available as available_params
 from .params import load_params as load_params
 from .params import read_param_file as read_param_file
 from .params import save_params as save_params
-from .parameters import ParameterError as ParameterError
 from .simulate import SimulationError as SimulationError
 from .simulate import SimulationResult as SimulationResult
 from .simulate import SolverSettings as SolverSettings
@@ -48,3 +48,11 @@ from .valves import TwoStageParams as TwoStageParams
 from .valves import TwoStageValve as TwoStageValve
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "components", "faults", "fluids", "parameters", "physics", "signals", "units", "valves",
+    "apply_fault", "apply_faults", "list_faults", "available_params", "load_params", "read_param_file",
+    "save_params", "ParameterError", "SimulationError", "SimulationResult", "SolverSettings", "simulate",
+    "simulate_batch", "System", "ActuatorLoad", "BlockedPorts", "ClosedLoop", "OpenLoop", "PressureLoad",
+    "TwoStageParams", "TwoStageValve",
+]
