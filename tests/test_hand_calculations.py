@@ -69,3 +69,24 @@ def test_blocked_port_pressures(moog31):
     assert float(open_["x_v"][-1]) > 10 * float(moog31.ports.c_r)
     np.testing.assert_allclose(float(open_["P_A"][-1]), Ps, rtol=5e-3)
     assert float(open_["P_B"][-1]) < 5e-3 * Ps
+
+
+def test_direct_spool_spring_valve(moog31, current_drive):
+    """Seed 001's second feedback type: no cantilever (K_f = 0), a centring spring K_s on the
+    spool. Then x_v = A_v (P1 - P2) / K_s with the armature balancing the motor against the
+    flexure tube and the jets alone (no spool feedback to the armature)."""
+    Ks = 6e5
+    p = jaxsv.parameters.replace(moog31, "feedback_spring.Kf", 0.0)
+    p = jaxsv.parameters.replace(p, "spool.Ks", Ks)
+    ts = jnp.linspace(0.0, 0.03, 31)
+    r = jaxsv.simulate(current_drive, p, Step(2e-3), ts)
+    tm, pil, sp = p.torque_motor, p.pilot, p.spool
+    Ps, rf, xf0, DN, Cdf = (float(v) for v in (p.supply.pressure, pil.r_flapper, pil.xf0, pil.DN1, pil.Cdf))
+    AN = np.pi * DN**2 / 4
+    Pn = float(pil.null_pressures(Ps, 0.0)[0])
+    K_ptheta = Ps * rf / xf0
+    stiff = float(p.armature.Ka - tm.Km) + rf * AN * (1 + 16 * Cdf**2 * xf0**2 / DN**2) * K_ptheta - rf**2 * Pn * AN * 64 * Cdf**2 * xf0 / DN**2
+    theta = float(tm.Kt) * 2e-3 / stiff
+    x_v = float(sp.Av) * K_ptheta * theta / Ks
+    np.testing.assert_allclose(float(r["x_v"][-1]), x_v, rtol=2e-2)
+    np.testing.assert_allclose(float(r["x_v"][-1]), float(sp.Av) * float(r["P1"][-1] - r["P2"][-1]) / Ks, rtol=1e-6)

@@ -97,3 +97,16 @@ def test_constructing_a_section_checks_ranges():
         jaxsv.components.LVDT(K_lvdt=200.0, tau=-1.0)
     lvdt = jaxsv.components.LVDT(K_lvdt=200.0, tau=1e-3)
     assert np.asarray(lvdt.tau).dtype == np.float64
+
+
+def test_seed001_bench_overrides_its_base(moog31):
+    pf = read_param_file("seed001_bench")
+    p = pf.params
+    assert float(p.supply.pressure) == pytest.approx(18.6e6)
+    assert float(p.supply.temperature) == pytest.approx(305.15)
+    assert float(p.actuator.Ap) == pytest.approx(3.613e-4) and float(p.actuator.Mp) == pytest.approx(0.9)
+    assert float(p.controller.K_p) == 1.0 and p.fluid.name == "ISO VG 32"
+    assert float(p.spool.jet_angle) == pytest.approx(np.deg2rad(69.0))  # seed 001 carries flow forces
+    assert float(p.pilot.DN1) == float(moog31.pilot.DN1)  # the valve comes from the base set
+    assert pf.sources["supply.pressure"].startswith("[b]") and pf.sources["pilot.DN1"]
+    assert pf.meta["base"] == "moog31"

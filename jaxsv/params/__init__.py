@@ -1,7 +1,8 @@
 """Parameter files: TOML with a unit and a source for every value, and their loader.
 
-A file has a ``[meta]`` table (``family``, ``name``, ``description``) and one table per section
-of the family's parameter set; every entry is ``key = { value = ..., unit = "...", source =
+A file has a ``[meta]`` table (``family``, ``name``, ``description``, optionally ``base``: a
+built-in set or file whose entries this one overrides) and one table per section of the
+family's parameter set; every entry is ``key = { value = ..., unit = "...", source =
 "..." }``. Units may be any unit :mod:`jaxsv.units` knows of the right quantity (``mm``, ``psi``,
 ``degC``): they are converted to SI on loading. The ``[fluid]`` table may start from a preset
 (``preset = "MIL-H-5606"``) and override single coefficients.
@@ -146,6 +147,8 @@ def read_param_file(name_or_path) -> ParamFile:
     except tomllib.TOMLDecodeError as e:
         raise P.ParameterError(f"{label}: not valid TOML ({e})") from None
     meta = doc.pop("meta", None)
+    if isinstance(meta, dict) and "base" in meta:
+        doc, meta = _merge_base(doc, meta, label)
     if not isinstance(meta, dict) or "family" not in meta:
         raise P.ParameterError(f"{label}: needs a [meta] table with family = \"two_stage\" (and name, description)")
     cls = family_class(meta["family"])
@@ -162,6 +165,29 @@ def read_param_file(name_or_path) -> ParamFile:
     built = {s: _build_section(sec_cls, doc[s], f"{label} [{s}]", sources, f"{s}.") for s, sec_cls in sections.items()}
     params = cls(**built, name=str(meta.get("name", Path(label).stem)))
     return ParamFile(params, sources, meta, label)
+
+
+def _merge_base(doc: dict, meta: dict, label: str, depth: int = 0):
+    """Start from the file named by ``meta.base`` (a built-in name or a path) and let this
+    file's entries replace the base's, key by key."""
+    if depth > 8:
+        raise P.ParameterError(f"{label}: [meta] base chain too deep (a cycle?)")
+    base_text, base_label = _locate(meta["base"])
+    base = tomllib.loads(base_text)
+    base_meta = base.pop("meta", {})
+    if "base" in base_meta:
+        base, base_meta = _merge_base(base, base_meta, base_label, depth + 1)
+    merged = {sec: dict(tab) for sec, tab in base.items()}
+    for sec, tab in doc.items():
+        if sec not in merged:
+            merged[sec] = dict(tab)
+            continue
+        if "preset" in tab:  # a new fluid preset replaces the base's fluid entirely
+            merged[sec] = {}
+        merged[sec].update(tab)
+    out_meta = {**{k: v for k, v in base_meta.items() if k != "base"}, **{k: v for k, v in meta.items() if k != "base"}}
+    out_meta["base"] = meta["base"]
+    return merged, out_meta
 
 
 def load_params(name_or_path):
