@@ -104,10 +104,14 @@ def apply_fault(params, name: str, magnitude):
         lo, hi = fault.bounds
         if not np.all(np.isfinite(m)) or np.any(m < lo) or np.any(m > hi):
             raise FaultError(
-                f"fault {name!r}: magnitude {m if m.ndim else float(m):g} {fault.unit} is outside "
-                f"its range [{lo:g}, {hi:g}] {fault.unit} ({fault.description})"
+                f"fault {name!r}: magnitude {m if m.ndim else float(m):g}{_u(fault.unit)} is outside "
+                f"its range [{lo:g}, {hi:g}]{_u(fault.unit)} ({fault.description})"
             )
     return fault.apply(params, magnitude)
+
+
+def _u(unit: str) -> str:
+    return "" if unit == "1" else f" {unit}"
 
 
 def apply_faults(params, faults: Mapping[str, Any]):

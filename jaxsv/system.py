@@ -14,6 +14,7 @@ interface:
 ``input_units``           their SI units
 ``input_defaults``        channels that may be omitted, with their constant value
 ``default_solver``        the solver measured best for this system (a setting, not a rule)
+``free_integrators``      states with no restoring force (held fixed in operating points)
 ``output_units``          named outputs and their SI units
 ``initial_state(p)``      the state at rest with all inputs at zero
 ``rhs(t, x, u, p)``       dx/dt, with ``u`` a dict channel -> value at time ``t``
@@ -104,6 +105,12 @@ class System(eqx.Module):
     def default_solver(self) -> str:
         """The solver :func:`jaxsv.simulate` uses unless told otherwise (chosen by measurement)."""
         return "tsit5"
+
+    @property
+    def free_integrators(self) -> tuple[str, ...]:
+        """States that integrate without restoring force (a free ram in open loop): they have
+        no unique steady state, so operating points hold them fixed."""
+        return ()
 
     def check_params(self, params) -> None:
         """Raise ``TypeError`` if ``params`` is not a parameter set this system can use."""

@@ -122,6 +122,7 @@ class ActuatorLoad(eqx.Module):
     external load force as an input channel ``load_force`` [N] (default 0)."""
 
     state_units = {"x_p": "m", "v_p": "m/s", "P_A": "Pa", "P_B": "Pa"}
+    free_integrators = ("x_p",)  # in open loop nothing holds the ram
     input_units = {"load_force": "N"}
     input_defaults = {"load_force": 0.0}
     output_units = {"x_p": "m", "v_p": "m/s", "P_A": "Pa", "P_B": "Pa"}
@@ -204,6 +205,10 @@ class OpenLoop(_Assembly):
     @property
     def default_solver(self):
         return getattr(self.load, "preferred_solver", "tsit5")
+
+    @property
+    def free_integrators(self):
+        return tuple(getattr(self.load, "free_integrators", ()))
 
     @property
     def input_units(self):

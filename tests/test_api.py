@@ -8,7 +8,7 @@ import jaxsv
 
 MODULES = ["jaxsv", "jaxsv.physics", "jaxsv.fluids", "jaxsv.parameters", "jaxsv.units", "jaxsv.signals", "jaxsv.faults",
            "jaxsv.simulate", "jaxsv.system", "jaxsv.systems", "jaxsv.components", "jaxsv.valves", "jaxsv.params",
-           "jaxsv.io", "jaxsv.plotting", "jaxsv.cli", "identification"]
+           "jaxsv.io", "jaxsv.plotting", "jaxsv.cli", "jaxsv.analysis", "identification"]
 
 
 @pytest.mark.parametrize("module", MODULES)

@@ -1,0 +1,141 @@
+"""Frequency responses of linear models and the servovalve figures read from them.
+
+Conventions follow python-control and the servovalve catalogues: frequencies in Hz at the
+interface (rad/s inside), magnitude in dB relative to the low-frequency gain, phase in degrees,
+unwrapped and continuous from the low-frequency end.
+
+* :func:`frequency_response` evaluates ``H(j w) = C (j w I - A)^-1 B + D`` either by one
+  complex linear solve per frequency (``method="solve"``) or from one eigendecomposition of A
+  (``method="modal"``: ``H = C V diag(1 / (j w - lambda)) V^-1 B + D``), which is what makes
+  envelopes over thousands of operating points cheap.
+* :func:`servo_metrics`: the -3 dB amplitude bandwidth, the -90 deg phase bandwidth (found on
+  the grid, then refined by Newton's method on the exact response, so they are smooth and
+  differentiable in the parameters), the resonance peak and its frequency, the low-frequency
+  gain.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from .linear import StateSpace
+
+__all__ = ["frequency_response", "Bode", "bode", "ServoMetrics", "servo_metrics", "default_frequencies"]
+
+
+def default_frequencies(f_min: float = 1.0, f_max: float = 2000.0, n: int = 200):
+    """Log-spaced frequency grid [Hz]."""
+    return jnp.logspace(jnp.log10(f_min), jnp.log10(f_max), n)
+
+
+def _siso(ss: StateSpace, input, output) -> StateSpace:
+    if input is None and output is None and ss.B.shape[1] == 1 and ss.C.shape[0] == 1:
+        return ss
+    return ss.siso(input or ss.input_names[0], output or ss.output_names[0])
+
+
+def _h(A, B, C, D, w):
+    n = A.shape[0]
+    M = 1j * w * jnp.eye(n, dtype=jnp.complex128) - A
+    return (C @ jnp.linalg.solve(M, B.astype(jnp.complex128)))[0, 0] + D[0, 0]
+
+
+def frequency_response(ss: StateSpace, freq_Hz, input: str | None = None, output: str | None = None, *, method: str = "solve"):
+    """Complex response of one input-output pair at ``freq_Hz`` (SI units of output/input)."""
+    m = _siso(ss, input, output)
+    A, B, C = m.scaled
+    w = 2.0 * jnp.pi * jnp.asarray(freq_Hz)
+    if method == "solve":
+        return jax.vmap(lambda wi: _h(A, B, C, m.D, wi))(w)
+    if method == "modal":
+        lam, V = jnp.linalg.eig(A)
+        left = (C.astype(jnp.complex128) @ V)[0]
+        right = jnp.linalg.solve(V, B.astype(jnp.complex128))[:, 0]
+        res = left * right
+        return jnp.sum(res[None, :] / (1j * w[:, None] - lam[None, :]), axis=1) + m.D[0, 0]
+    raise ValueError(f"method must be 'solve' or 'modal', got {method!r}")
+
+
+class Bode(NamedTuple):
+    """Bode data: frequency [Hz], magnitude [dB] relative to ``gain0``, unwrapped phase [deg]
+    relative to the phase of ``gain0``, and ``gain0`` itself (SI units)."""
+
+    freq_Hz: jnp.ndarray
+    magnitude_dB: jnp.ndarray
+    phase_deg: jnp.ndarray
+    gain0: jnp.ndarray
+
+
+def _to_bode(freq_Hz, h, h0):
+    rel = h / h0
+    mag = 20.0 * jnp.log10(jnp.abs(rel))
+    phase = jnp.rad2deg(jnp.unwrap(jnp.angle(rel)))
+    phase = phase - 360.0 * jnp.round(phase[0] / 360.0)
+    return Bode(jnp.asarray(freq_Hz), mag, phase, h0)
+
+
+def bode(ss: StateSpace, freq_Hz, input: str | None = None, output: str | None = None, *, method: str = "solve",
+         normalize: bool = True) -> Bode:
+    """Bode data of one pair. With ``normalize`` the magnitude and phase are relative to the
+    steady-state (DC) gain, as servovalve data are given; otherwise to 1 SI unit."""
+    m = _siso(ss, input, output)
+    h = frequency_response(m, freq_Hz, method=method)
+    h0 = m.dc_gain()[0, 0].astype(jnp.complex128) if normalize else jnp.ones((), jnp.complex128)
+    return _to_bode(freq_Hz, h, h0)
+
+
+class ServoMetrics(NamedTuple):
+    """Frequency-domain figures of a servovalve response (SI / Hz / dB)."""
+
+    bandwidth_3dB_Hz: jnp.ndarray  # first frequency where the amplitude ratio falls to -3 dB
+    bandwidth_90deg_Hz: jnp.ndarray  # first frequency where the phase lag reaches 90 deg
+    resonance_peak_dB: jnp.ndarray  # largest amplitude ratio (0 if it never rises)
+    resonance_Hz: jnp.ndarray  # where that peak is
+    gain0: jnp.ndarray  # steady-state gain (SI)
+
+
+def _refine(fn, f_lo, f_hi, steps: int = 4):
+    """Newton on log f for fn(f) = 0, started by linear interpolation on [f_lo, f_hi]."""
+    g = lambda lf: fn(jnp.exp(lf))
+    a, b = jnp.log(f_lo), jnp.log(f_hi)
+    ga, gb = g(a), g(b)
+    lf = jnp.where(gb != ga, a - ga * (b - a) / (gb - ga), a)
+    for _ in range(steps):
+        val, slope = jax.jvp(g, (lf,), (jnp.ones_like(lf),))
+        lf = lf - val / jnp.where(slope != 0, slope, 1.0)
+        lf = jnp.clip(lf, jax.lax.stop_gradient(a), jax.lax.stop_gradient(b))
+    return jnp.exp(lf)
+
+
+def servo_metrics(ss: StateSpace, input: str | None = None, output: str | None = None, freq_Hz=None) -> ServoMetrics:
+    """Amplitude and phase bandwidths, resonance peak and steady-state gain of one pair.
+
+    The crossings are bracketed on ``freq_Hz`` (default 1 Hz - 20 kHz, 400 points) and refined
+    by Newton steps on the exact response; a crossing beyond the grid gives ``nan``.
+    """
+    m = _siso(ss, input, output)
+    f = jnp.logspace(0.0, 4.3, 400) if freq_Hz is None else jnp.asarray(freq_Hz)
+    A, B, C = m.scaled
+    h0 = m.dc_gain()[0, 0]
+    hf = lambda fr: _h(A, B, C, m.D, 2.0 * jnp.pi * fr) / h0
+    bd = _to_bode(f, jax.vmap(hf)(f), jnp.ones((), jnp.complex128))
+    mag_fn = lambda fr: 20.0 * jnp.log10(jnp.abs(hf(fr))) + 3.0
+    # phase relative to DC, continuous: angle of h / h0 stays in (-180, 180) until past -180
+    ph_fn = lambda fr: jnp.rad2deg(jnp.angle(hf(fr))) + 90.0
+
+    def crossing(values, fn):
+        below = values < 0
+        idx = jnp.argmax(below)
+        found = jnp.any(below) & (idx > 0)
+        i = jnp.maximum(idx, 1)
+        fc = _refine(fn, f[i - 1], f[i])
+        return jnp.where(found, fc, jnp.nan)
+
+    bw3 = crossing(bd.magnitude_dB + 3.0, mag_fn)
+    bw90 = crossing(bd.phase_deg + 90.0, ph_fn)
+    k = jnp.argmax(bd.magnitude_dB)
+    peak = jnp.maximum(bd.magnitude_dB[k], 0.0)
+    return ServoMetrics(bw3, bw90, peak, jnp.where(bd.magnitude_dB[k] > 0, f[k], jnp.nan), h0)

@@ -1,0 +1,136 @@
+"""Operating points: the steady state of a system for constant inputs, by Newton's method
+(optimistix) on the scaled states.
+
+Pure integrators have no unique steady state: a free ram (an actuator in open loop) rests
+wherever it is. Such states are held at their starting value (``system.free_integrators``, or
+``fixed=``) and their equations replaced by that constraint. In closed loop the ram position is
+set by the loop (seed 001 measured its valve "by the loop" for the same reason), so nothing is
+fixed there.
+
+The solve is differentiable (implicit function theorem, optimistix's ``ImplicitAdjoint``), works
+under ``vmap`` over parameter sets and inputs, and reports failure: eagerly it raises
+:class:`OperatingPointError`; with ``throw=False`` (and inside ``vmap``) ``op.ok`` says whether
+the point converged.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from ..parameters import require_x64
+from ..system import System
+
+__all__ = ["OperatingPoint", "OperatingPointError", "operating_point", "constant_inputs"]
+
+_RATE_SCALE = 1e4  # 1/s: residuals are dx/dt / scale / this, about one per unit of scaled state
+
+
+class OperatingPointError(RuntimeError):
+    """Newton's method did not find a steady state."""
+
+
+class OperatingPoint(eqx.Module):
+    """A steady state ``x`` [state units] under constant inputs ``u`` (dict channel -> value)."""
+
+    x: jnp.ndarray
+    u: dict
+    residual: jnp.ndarray  # max |dx/dt / scale| / 1e4 at x (dimensionless)
+    ok: jnp.ndarray
+    num_steps: jnp.ndarray
+    state_names: tuple = eqx.field(static=True)
+
+    def __getitem__(self, name: str):
+        return self.x[..., self.state_names.index(name)]
+
+
+def constant_inputs(system: System, inputs) -> dict:
+    """Complete a dict of constant input values with the system's defaults (0 for a lone
+    channel given as a number)."""
+    names, defaults = system.input_names, system.input_defaults
+    if not isinstance(inputs, Mapping):
+        required = [n for n in names if n not in defaults]
+        if len(required) != 1:
+            raise ValueError(f"{type(system).__name__} has inputs {list(names)}: give a dict of constant values")
+        inputs = {required[0]: inputs}
+    unknown = [k for k in inputs if k not in names]
+    if unknown:
+        raise ValueError(f"unknown input channel(s) {unknown}; channels are {list(names)}")
+    missing = [n for n in names if n not in inputs and n not in defaults]
+    if missing:
+        raise ValueError(f"input channel(s) {missing} not given")
+    return {n: jnp.asarray(inputs[n] if n in inputs else defaults[n], dtype=jnp.float64) for n in names}
+
+
+def operating_point(
+    system: System,
+    params,
+    inputs=0.0,
+    *,
+    x0=None,
+    fixed: Mapping[str, float] | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    max_steps: int = 64,
+    throw: bool = True,
+) -> OperatingPoint:
+    """Steady state of ``system`` under constant ``inputs``.
+
+    Args:
+        system, params: as for :func:`jaxsv.simulate`.
+        inputs: constant input values (SI), a dict channel -> value, or a number for the one
+            driven channel; missing channels take the system's defaults.
+        x0: starting guess [state units] (default: the rest state).
+        fixed: states held at a value instead of solved for (default: the system's free
+            integrators, held at their value in ``x0``).
+        rtol, atol: Newton tolerances on the scaled states.
+        throw: raise :class:`OperatingPointError` if Newton fails (eagerly); ``False``
+            returns ``ok`` false instead (use inside ``vmap``).
+    """
+    require_x64()
+    system.check_params(params)
+    u = constant_inputs(system, inputs)
+    scale = jax.lax.stop_gradient(system.state_scales(params))
+    x0 = system.initial_state(params) if x0 is None else jnp.asarray(x0, dtype=jnp.float64)
+    names = system.state_names
+    fixed = dict(fixed) if fixed is not None else {n: None for n in getattr(system, "free_integrators", ())}
+    unknown = [n for n in fixed if n not in names]
+    if unknown:
+        raise ValueError(f"cannot fix unknown state(s) {unknown}; states are {list(names)}")
+    mask = np.zeros(len(names), dtype=bool)
+    target = x0
+    for n, v in fixed.items():
+        i = names.index(n)
+        mask[i] = True
+        if v is not None:
+            target = target.at[i].set(v)
+    mask = jnp.asarray(mask)
+    z_target = target / scale
+
+    def residual(z, args):
+        p, uu = args
+        f = system.rhs(0.0, z * scale, uu, p) / scale / _RATE_SCALE
+        return jnp.where(mask, z - z_target, f)
+
+    sol = optx.root_find(
+        residual, optx.Newton(rtol=rtol, atol=atol), jnp.where(mask, z_target, x0 / scale), args=(params, u),
+        max_steps=max_steps, throw=False,
+    )
+    z = sol.value
+    res = jnp.max(jnp.abs(residual(z, (params, u))))
+    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(z)) & (res < 1e-6)
+    op = OperatingPoint(z * scale, u, res, ok, sol.stats["num_steps"], names)
+    traced = any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves((params, u, x0)))
+    if throw and not traced and not bool(ok):
+        raise OperatingPointError(
+            f"no steady state found for {type(system).__name__} at inputs "
+            f"{ {k: float(v) for k, v in u.items()} } (residual {float(res):.2e} after {int(op.num_steps)} Newton steps). "
+            "A valve without a feedback spring, or a spool on its stop, may have none; start from a better x0 "
+            "(e.g. the end of a simulation) or fix the integrating states with fixed={...}."
+        )
+    return op
