@@ -217,7 +217,6 @@ def transfer_function(ss: StateSpace, input: str | None = None, output: str | No
     w0 = jnp.max(jnp.abs(jnp.diag(A))) + 1.0  # frequency scale [rad/s]: s = w0 * s~
     w0 = jax.lax.stop_gradient(w0)
     At = A / w0
-    n = A.shape[0]
     c, Ms = char_poly(At)
     # num~(s~) = C adj(s~ I - A~) B / w0 + D den~(s~)
     num = jnp.stack([(C @ M @ B)[0, 0] / w0 for M in Ms])
@@ -248,7 +247,7 @@ def _structure(At, num, c, w0, ss, tol):
     lam = np.linalg.eigvals(At)
     numpoly = np.trim_zeros(num, "f") if np.any(num) else np.zeros(1)
     scale_at = np.abs(lam)
-    mags = np.array([np.sum(np.abs(numpoly) * np.abs(l) ** np.arange(len(numpoly) - 1, -1, -1)) for l in lam])
+    mags = np.array([np.sum(np.abs(numpoly) * np.abs(z) ** np.arange(len(numpoly) - 1, -1, -1)) for z in lam])
     vals = np.abs(np.polyval(numpoly, lam))
     cancel = [complex(lam[i] * float(w0)) for i in range(len(lam)) if vals[i] <= tol * mags[i] and scale_at[i] > 0]
     A, B, C = (np.asarray(m) for m in ss.scaled)
