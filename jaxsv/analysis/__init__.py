@@ -2,6 +2,12 @@
 responses and servovalve metrics, linear fault models, nonlinear (bench-like) frequency
 responses, static characteristics, envelopes over operating grids, and sensitivities."""
 
+from .envelope import Envelope as Envelope
+from .envelope import frequency_envelope as frequency_envelope
+from .envelope import grid_params as grid_params
+from .fault_models import LinearFaultModel as LinearFaultModel
+from .fault_models import linear_fault_model as linear_fault_model
+from .fault_models import simulate_linear as simulate_linear
 from .frequency import Bode as Bode
 from .frequency import ServoMetrics as ServoMetrics
 from .frequency import bode as bode
@@ -15,3 +21,7 @@ from .linear import transfer_function as transfer_function
 from .operating_point import OperatingPoint as OperatingPoint
 from .operating_point import OperatingPointError as OperatingPointError
 from .operating_point import operating_point as operating_point
+from .sensitivity import Sensitivity as Sensitivity
+from .sensitivity import bode_family as bode_family
+from .sensitivity import normalized_sensitivities as normalized_sensitivities
+from .sensitivity import valve_figures as valve_figures

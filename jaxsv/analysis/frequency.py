@@ -43,20 +43,30 @@ def _h(A, B, C, D, w):
     return (C @ jnp.linalg.solve(M, B.astype(jnp.complex128)))[0, 0] + D[0, 0]
 
 
+def _modal(A, B, C, D):
+    """Poles and residues: H(s) = sum_k r_k / (s - lambda_k) + D."""
+    lam, V = jnp.linalg.eig(A)
+    left = (C.astype(jnp.complex128) @ V)[0]
+    right = jnp.linalg.solve(V, B.astype(jnp.complex128))[:, 0]
+    res, d = left * right, D[0, 0]
+    return lambda w: jnp.sum(res / (1j * w - lam), axis=-1) + d
+
+
+def _response_fn(m: StateSpace, method: str):
+    """w [rad/s] -> H(j w) of a SISO model, by linear solves or from its modal form."""
+    A, B, C = m.scaled
+    if method == "solve":
+        return lambda w: _h(A, B, C, m.D, w)
+    if method == "modal":
+        return _modal(A, B, C, m.D)
+    raise ValueError(f"method must be 'solve' or 'modal', got {method!r}")
+
+
 def frequency_response(ss: StateSpace, freq_Hz, input: str | None = None, output: str | None = None, *, method: str = "solve"):
     """Complex response of one input-output pair at ``freq_Hz`` (SI units of output/input)."""
-    m = _siso(ss, input, output)
-    A, B, C = m.scaled
+    h = _response_fn(_siso(ss, input, output), method)
     w = 2.0 * jnp.pi * jnp.asarray(freq_Hz)
-    if method == "solve":
-        return jax.vmap(lambda wi: _h(A, B, C, m.D, wi))(w)
-    if method == "modal":
-        lam, V = jnp.linalg.eig(A)
-        left = (C.astype(jnp.complex128) @ V)[0]
-        right = jnp.linalg.solve(V, B.astype(jnp.complex128))[:, 0]
-        res = left * right
-        return jnp.sum(res[None, :] / (1j * w[:, None] - lam[None, :]), axis=1) + m.D[0, 0]
-    raise ValueError(f"method must be 'solve' or 'modal', got {method!r}")
+    return jax.vmap(h)(w)
 
 
 class Bode(NamedTuple):
@@ -110,20 +120,22 @@ def _refine(fn, f_lo, f_hi, steps: int = 4):
     return jnp.exp(lf)
 
 
-def servo_metrics(ss: StateSpace, input: str | None = None, output: str | None = None, freq_Hz=None) -> ServoMetrics:
+def servo_metrics(ss: StateSpace, input: str | None = None, output: str | None = None, freq_Hz=None, *,
+                  method: str = "solve") -> ServoMetrics:
     """Amplitude and phase bandwidths, resonance peak and steady-state gain of one pair.
 
     The crossings are bracketed on ``freq_Hz`` (default 1 Hz - 20 kHz, 400 points) and refined
     by Newton steps on the exact response; a crossing beyond the grid gives ``nan``.
+    ``method="modal"`` evaluates the response from one eigendecomposition (fast in batches).
     """
     m = _siso(ss, input, output)
     f = jnp.logspace(0.0, 4.3, 400) if freq_Hz is None else jnp.asarray(freq_Hz)
-    A, B, C = m.scaled
     h0 = m.dc_gain()[0, 0]
-    hf = lambda fr: _h(A, B, C, m.D, 2.0 * jnp.pi * fr) / h0
+    h = _response_fn(m, method)
+    hf = lambda fr: h(2.0 * jnp.pi * fr) / h0
     bd = _to_bode(f, jax.vmap(hf)(f), jnp.ones((), jnp.complex128))
     mag_fn = lambda fr: 20.0 * jnp.log10(jnp.abs(hf(fr))) + 3.0
-    # phase relative to DC, continuous: angle of h / h0 stays in (-180, 180) until past -180
+    # phase relative to DC: the angle of h / h0 is continuous until it passes -180 deg
     ph_fn = lambda fr: jnp.rad2deg(jnp.angle(hf(fr))) + 90.0
 
     def crossing(values, fn):

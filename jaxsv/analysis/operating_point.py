@@ -1,5 +1,5 @@
-"""Operating points: the steady state of a system for constant inputs, by Newton's method
-(optimistix) on the scaled states.
+"""Operating points: the steady state of a system for constant inputs, by Newton's method on
+the scaled states.
 
 Pure integrators have no unique steady state: a free ram (an actuator in open loop) rests
 wherever it is. Such states are held at their starting value (``system.free_integrators``, or
@@ -7,8 +7,8 @@ wherever it is. Such states are held at their starting value (``system.free_inte
 set by the loop (seed 001 measured its valve "by the loop" for the same reason), so nothing is
 fixed there.
 
-The solve is differentiable (implicit function theorem, optimistix's ``ImplicitAdjoint``), works
-under ``vmap`` over parameter sets and inputs, and reports failure: eagerly it raises
+The solve is differentiable (the implicit function theorem, through one final Newton step),
+works under ``vmap`` and ``shard_map`` over parameter sets and inputs, and reports failure: eagerly it raises
 :class:`OperatingPointError`; with ``throw=False`` (and inside ``vmap``) ``op.ok`` says whether
 the point converged.
 """
@@ -21,7 +21,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from ..parameters import require_x64
 from ..system import System
@@ -65,6 +64,38 @@ def constant_inputs(system: System, inputs) -> dict:
     if missing:
         raise ValueError(f"input channel(s) {missing} not given")
     return {n: jnp.asarray(inputs[n] if n in inputs else defaults[n], dtype=jnp.float64) for n in names}
+
+
+def _newton(residual, z0, args, rtol, atol, max_steps):
+    """Newton's method for ``residual(z, args) = 0``: iterations without gradient, then one
+    Newton step with it, which carries the implicit-function-theorem derivative
+    ``dz/dargs = -J^-1 dF/dargs`` exactly at convergence (forward and reverse mode).
+
+    Written with ``jnp.linalg.solve`` rather than optimistix/lineax so that it also runs inside
+    ``jax.shard_map`` (lineax's solve does not there, lineax#185)."""
+    frozen = jax.lax.stop_gradient(args)
+    jac = jax.jacfwd(residual)
+
+    def step(z):
+        return jnp.linalg.solve(jac(z, frozen), residual(z, frozen))
+
+    def cond(c):
+        _, k, done = c
+        return (k < max_steps) & ~done
+
+    def body(c):
+        z, k, _ = c
+        dz = step(z)
+        z_new = z - dz
+        small = jnp.all(jnp.abs(dz) <= atol + rtol * jnp.abs(z_new))
+        return z_new, k + 1, small | ~jnp.all(jnp.isfinite(z_new))
+
+    z, steps, _ = jax.lax.while_loop(cond, body, (jax.lax.stop_gradient(z0), jnp.zeros((), jnp.int32), jnp.zeros((), bool)))
+    z = jax.lax.stop_gradient(z)
+    converged = jnp.all(jnp.abs(step(z)) <= 10.0 * (atol + rtol * jnp.abs(z))) & jnp.all(jnp.isfinite(z))
+    # the differentiable final step
+    z = z - jnp.linalg.solve(jax.lax.stop_gradient(jac(z, frozen)), residual(z, args))
+    return z, converged, steps
 
 
 def operating_point(
@@ -117,14 +148,10 @@ def operating_point(
         f = system.rhs(0.0, z * scale, uu, p) / scale / _RATE_SCALE
         return jnp.where(mask, z - z_target, f)
 
-    sol = optx.root_find(
-        residual, optx.Newton(rtol=rtol, atol=atol), jnp.where(mask, z_target, x0 / scale), args=(params, u),
-        max_steps=max_steps, throw=False,
-    )
-    z = sol.value
+    z, converged, steps = _newton(residual, jnp.where(mask, z_target, x0 / scale), (params, u), rtol, atol, max_steps)
     res = jnp.max(jnp.abs(residual(z, (params, u))))
-    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(z)) & (res < 1e-6)
-    op = OperatingPoint(z * scale, u, res, ok, sol.stats["num_steps"], names)
+    ok = converged & jnp.all(jnp.isfinite(z)) & (res < 1e-6)
+    op = OperatingPoint(z * scale, u, res, ok, steps, names)
     traced = any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves((params, u, x0)))
     if throw and not traced and not bool(ok):
         raise OperatingPointError(
