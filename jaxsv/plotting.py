@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from .io import check_writable, to_display  # noqa: E402
 
-__all__ = ["plot_time_histories", "LABELS"]
+__all__ = ["plot_time_histories", "plot_bode", "plot_envelope", "plot_sensitivity_heatmap", "LABELS"]
 
 LABELS = {
     "current": "coil current",
@@ -80,5 +80,87 @@ def plot_time_histories(
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def _bode_axes(title: str):
+    fig, (am, ap) = plt.subplots(2, 1, figsize=(7.5, 6.2), sharex=True)
+    am.set_ylabel("magnitude [dB]")
+    ap.set_ylabel("phase [deg]")
+    ap.set_xlabel("frequency [Hz]")
+    for ax in (am, ap):
+        ax.set_xscale("log")
+        ax.grid(alpha=0.3, which="both")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig, am, ap
+
+
+def plot_bode(curves, path, *, title: str = "", overwrite: bool = False, marks: dict | None = None):
+    """Bode plot of several curves: each ``(freq_Hz, magnitude_dB, phase_deg, label)``.
+    ``marks`` maps a label to frequencies [Hz] drawn as dotted verticals (bandwidths)."""
+    p = check_writable(path, overwrite)
+    fig, am, ap = _bode_axes(title)
+    cmap = plt.get_cmap("viridis")
+    for k, (f, mag, ph, lab) in enumerate(curves):
+        color = cmap(k / max(len(curves) - 1, 1)) if len(curves) > 1 else "C0"
+        am.plot(f, mag, color=color, lw=1.3, label=lab)
+        ap.plot(f, ph, color=color, lw=1.3)
+    am.axhline(-3.0, color="0.5", ls="--", lw=0.7)
+    ap.axhline(-90.0, color="0.5", ls="--", lw=0.7)
+    for lab, freqs in (marks or {}).items():
+        for fr in freqs:
+            if np.isfinite(fr):
+                for ax in (am, ap):
+                    ax.axvline(fr, color="0.3", ls=":", lw=0.8)
+    if any(c[3] for c in curves):
+        am.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def plot_envelope(env, path, *, title: str = "", overwrite: bool = False):
+    """Envelope as a shaded band (min-max over the grid) around the nominal curve."""
+    p = check_writable(path, overwrite)
+    fig, am, ap = _bode_axes(title)
+    f = env.freq_Hz
+    am.fill_between(f, env.magnitude_min_dB, env.magnitude_max_dB, color="C0", alpha=0.3, lw=0, label="envelope (min-max)")
+    ap.fill_between(f, env.phase_min_deg, env.phase_max_deg, color="C0", alpha=0.3, lw=0)
+    am.plot(f, np.asarray(env.nominal.magnitude_dB), color="C3", lw=1.4, label="nominal")
+    ap.plot(f, np.asarray(env.nominal.phase_deg), color="C3", lw=1.4)
+    am.axhline(-3.0, color="0.5", ls="--", lw=0.7)
+    ap.axhline(-90.0, color="0.5", ls="--", lw=0.7)
+    am.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def plot_sensitivity_heatmap(sens, path, *, top: int = 20, figures=None, title: str = "", overwrite: bool = False):
+    """Heat map of normalised sensitivities d ln y / d ln theta: the ``top`` parameters (by the
+    largest magnitude) against the figures."""
+    p = check_writable(path, overwrite)
+    figs = list(figures or sens.figures)
+    rows = [name for name, _ in sens.ranked(top=top)]
+    M = np.array([[sens.matrix[sens.figures.index(f), sens.parameters.index(r)] for f in figs] for r in rows])
+    lim = max(float(np.nanmax(np.abs(M))), 1e-12)
+    fig, ax = plt.subplots(figsize=(1.0 + 0.55 * len(figs), 1.2 + 0.32 * len(rows)))
+    im = ax.imshow(M, cmap="RdBu_r", vmin=-lim, vmax=lim, aspect="auto")
+    ax.set_xticks(range(len(figs)), figs, rotation=60, ha="right", fontsize=7)
+    ax.set_yticks(range(len(rows)), rows, fontsize=7)
+    for i in range(len(rows)):
+        for j in range(len(figs)):
+            if abs(M[i, j]) >= 0.05:
+                ax.text(j, i, f"{M[i, j]:.2f}", ha="center", va="center", fontsize=5.5,
+                        color="white" if abs(M[i, j]) > 0.6 * lim else "black")
+    fig.colorbar(im, ax=ax, label="d ln y / d ln theta", shrink=0.8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(p, dpi=120)
     plt.close(fig)
     return p

@@ -40,3 +40,26 @@ def load_faulted(a):
 
     params = load_params(a.params)
     return apply_faults(params, dict(parse_fault(t, params) for t in a.fault))
+
+
+def add_system_options(p, default_drive: str = "current") -> None:
+    """--system, --drive, --ports, --load-pressure-MPa: which system to build."""
+    p.add_argument("--system", choices=["open-loop", "closed-loop"], default="open-loop",
+                   help="open-loop valve, or closed-loop servo actuator (seed 000) [open-loop]")
+    p.add_argument("--drive", choices=["voltage", "current"], default=default_drive,
+                   help=f"open loop: coil driven by voltage (seed 000 eq. 1) or by an ideal current source [{default_drive}]")
+    p.add_argument("--ports", choices=["open", "loaded", "blocked"], default="open",
+                   help="open loop: ports shorted through a flow meter, held at --load-pressure-MPa, or blocked [open]")
+    p.add_argument("--load-pressure-MPa", type=float, default=0.0, metavar="P", help="load pressure P_A - P_B for --ports loaded [0]")
+
+
+def build_system(a):
+    """``(system, drive channel, its SI unit, constant inputs)`` from the system options."""
+    from ..systems import BlockedPorts, ClosedLoop, OpenLoop, PressureLoad
+    from ..valves import TwoStageValve
+
+    if a.system == "closed-loop":
+        return ClosedLoop(TwoStageValve(drive="voltage")), "reference", "V", {}
+    system = OpenLoop(TwoStageValve(drive=a.drive), BlockedPorts() if a.ports == "blocked" else PressureLoad())
+    const = {"load_pressure": a.load_pressure_MPa * 1e6} if a.ports == "loaded" else {}
+    return system, a.drive, system.input_units[a.drive], const

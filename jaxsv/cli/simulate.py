@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import textwrap
 
-from .common import InputError, add_params_and_faults, load_faulted
+from .common import InputError, add_params_and_faults, add_system_options, build_system, load_faulted
 
 
 def add_parser(sub) -> dict:
@@ -20,10 +20,7 @@ def add_parser(sub) -> dict:
         epilog="input signal (--input):\n" + textwrap.indent(SPEC_HELP, "  "),
     )
     add_params_and_faults(s)
-    s.add_argument("--system", choices=["open-loop", "closed-loop"], default="open-loop", help="open-loop valve, or closed-loop servo actuator [open-loop]")
-    s.add_argument("--drive", choices=["voltage", "current"], default="voltage", help="open loop: drive the coil by voltage (seed 000 eq. 1) or by an ideal current source [voltage]")
-    s.add_argument("--ports", choices=["open", "loaded", "blocked"], default="open", help="open loop: ports shorted through a flow meter, held at --load-pressure, or blocked [open]")
-    s.add_argument("--load-pressure-MPa", type=float, default=0.0, metavar="P", help="load pressure P_A - P_B for --ports loaded [0]")
+    add_system_options(s, default_drive="voltage")
     s.add_argument("--input", required=True, metavar="SPEC", help="drive signal: coil voltage or current (open loop) or reference voltage V_ref (closed loop); see below")
     s.add_argument("--duration-ms", type=float, default=50.0, metavar="MS", help="simulated time [50]")
     s.add_argument("--samples", type=int, default=1001, metavar="N", help="number of output times [1001]")
@@ -40,8 +37,6 @@ def run(a) -> int:
 
     from .. import io, plotting, signals
     from ..simulate import SolverSettings, simulate
-    from ..systems import BlockedPorts, ClosedLoop, OpenLoop, PressureLoad
-    from ..valves import TwoStageValve
 
     if a.duration_ms <= 0:
         raise InputError("--duration-ms must be > 0")
@@ -51,16 +46,8 @@ def run(a) -> int:
     if a.plot:
         io.check_writable(a.plot, a.overwrite)
     params = load_faulted(a)
-    if a.system == "closed-loop":
-        system = ClosedLoop(TwoStageValve(drive="voltage"))
-        channel, unit = "reference", "V"
-    else:
-        load = BlockedPorts() if a.ports == "blocked" else PressureLoad()
-        system = OpenLoop(TwoStageValve(drive=a.drive), load)
-        channel, unit = a.drive, system.input_units[a.drive]
-    inputs = {channel: signals.from_spec(a.input, unit)}
-    if a.system == "open-loop" and a.ports == "loaded":
-        inputs["load_pressure"] = a.load_pressure_MPa * 1e6
+    system, channel, unit, const = build_system(a)
+    inputs = {channel: signals.from_spec(a.input, unit), **const}
     times = jnp.linspace(0.0, a.duration_ms * 1e-3, a.samples)
     result = simulate(system, params, inputs, times, settings=SolverSettings(solver=a.solver, rtol=a.rtol))
     io.write_csv(a.output, io.result_columns(result), overwrite=a.overwrite)
