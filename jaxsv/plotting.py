@@ -109,7 +109,7 @@ def plot_bode(curves, path, *, title: str = "", overwrite: bool = False, marks: 
         ap.plot(f, ph, color=color, lw=1.3)
     am.axhline(-3.0, color="0.5", ls="--", lw=0.7)
     ap.axhline(-90.0, color="0.5", ls="--", lw=0.7)
-    for lab, freqs in (marks or {}).items():
+    for freqs in (marks or {}).values():
         for fr in freqs:
             if np.isfinite(fr):
                 for ax in (am, ap):
