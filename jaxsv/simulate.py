@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .parameters import require_x64
+from .parameters import _as_float, require_x64
 from .signals import Constant, Signal
 from .system import System
 
@@ -58,8 +58,9 @@ class SolverSettings(eqx.Module):
         solver: one of ``tsit5``, ``dopri5``, ``dopri8``, ``heun``, ``kvaerno3``,
             ``kvaerno4``, ``kvaerno5``; ``None`` (default) takes ``system.default_solver``
             (explicit ``tsit5``, or the stiff ``kvaerno5`` for blocked ports).
-        rtol, atol: tolerances on the scaled states (so ``atol`` is relative to each state's
-            scale).
+        rtol, atol: tolerances on the scaled states: ``atol`` is relative to each state's full
+            scale (supply pressure, spool travel, stroke), so small-signal work (a response of
+            1e-6 of full scale) needs a correspondingly small ``atol``.
         pcoeff, icoeff: PID controller coefficients (the notes' "moderately hard" choice).
         dtmax: largest step [s] (``None``: unlimited).
         max_steps: cap on accepted plus rejected steps.
@@ -71,8 +72,8 @@ class SolverSettings(eqx.Module):
     """
 
     solver: str | None = eqx.field(static=True, default=None)
-    rtol: jnp.ndarray = eqx.field(converter=lambda x: jnp.asarray(x, dtype=jnp.float64), default=1e-6)
-    atol: jnp.ndarray = eqx.field(converter=lambda x: jnp.asarray(x, dtype=jnp.float64), default=1e-8)
+    rtol: jnp.ndarray = eqx.field(converter=_as_float, default=1e-6)
+    atol: jnp.ndarray = eqx.field(converter=_as_float, default=1e-8)
     pcoeff: float = eqx.field(static=True, default=0.4)
     icoeff: float = eqx.field(static=True, default=0.3)
     dtmax: float | None = eqx.field(static=True, default=None)

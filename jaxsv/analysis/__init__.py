@@ -25,3 +25,5 @@ from .sensitivity import Sensitivity as Sensitivity
 from .sensitivity import bode_family as bode_family
 from .sensitivity import normalized_sensitivities as normalized_sensitivities
 from .sensitivity import valve_figures as valve_figures
+from .swept_sine import SineResponse as SineResponse
+from .swept_sine import stepped_sine as stepped_sine

@@ -107,11 +107,15 @@ def linearize(system: System, params, op: OperatingPoint, *, inputs: Sequence[st
     bad = [n for n in inputs if n not in system.input_names] + [n for n in outputs if n not in system.output_units]
     if bad:
         raise KeyError(f"unknown input or output {bad}; inputs {list(system.input_names)}, outputs {list(system.output_names)}")
-    x0 = op.x
-    u0 = jnp.stack([op.u[n] for n in inputs]) if inputs else jnp.zeros(0)
+    return _linearize(system, params, op.x, op.u, inputs, outputs)
+
+
+@eqx.filter_jit
+def _linearize(system, params, x0, u_op, inputs, outputs):
+    u0 = jnp.stack([u_op[n] for n in inputs]) if inputs else jnp.zeros(0)
 
     def with_u(uv):
-        u = dict(op.u)
+        u = dict(u_op)
         u.update({n: uv[k] for k, n in enumerate(inputs)})
         return u
 

@@ -98,6 +98,22 @@ def _newton(residual, z0, args, rtol, atol, max_steps):
     return z, converged, steps
 
 
+@eqx.filter_jit
+def _solve(system, params, u, x0, target, mask, rtol, atol, max_steps):
+    scale = jax.lax.stop_gradient(system.state_scales(params))
+    z_target = target / scale
+
+    def residual(z, args):
+        p, uu = args
+        f = system.rhs(0.0, z * scale, uu, p) / scale / _RATE_SCALE
+        return jnp.where(mask, z - z_target, f)
+
+    z, converged, steps = _newton(residual, jnp.where(mask, z_target, x0 / scale), (params, u), rtol, atol, max_steps)
+    res = jnp.max(jnp.abs(residual(z, (params, u))))
+    ok = converged & jnp.all(jnp.isfinite(z)) & (res < 1e-6)
+    return OperatingPoint(z * scale, u, res, ok, steps, system.state_names)
+
+
 def operating_point(
     system: System,
     params,
@@ -126,7 +142,6 @@ def operating_point(
     require_x64()
     system.check_params(params)
     u = constant_inputs(system, inputs)
-    scale = jax.lax.stop_gradient(system.state_scales(params))
     x0 = system.initial_state(params) if x0 is None else jnp.asarray(x0, dtype=jnp.float64)
     names = system.state_names
     fixed = dict(fixed) if fixed is not None else {n: None for n in getattr(system, "free_integrators", ())}
@@ -140,23 +155,12 @@ def operating_point(
         mask[i] = True
         if v is not None:
             target = target.at[i].set(v)
-    mask = jnp.asarray(mask)
-    z_target = target / scale
-
-    def residual(z, args):
-        p, uu = args
-        f = system.rhs(0.0, z * scale, uu, p) / scale / _RATE_SCALE
-        return jnp.where(mask, z - z_target, f)
-
-    z, converged, steps = _newton(residual, jnp.where(mask, z_target, x0 / scale), (params, u), rtol, atol, max_steps)
-    res = jnp.max(jnp.abs(residual(z, (params, u))))
-    ok = converged & jnp.all(jnp.isfinite(z)) & (res < 1e-6)
-    op = OperatingPoint(z * scale, u, res, ok, steps, names)
+    op = _solve(system, params, u, x0, target, jnp.asarray(mask), float(rtol), float(atol), int(max_steps))
     traced = any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves((params, u, x0)))
-    if throw and not traced and not bool(ok):
+    if throw and not traced and not bool(op.ok):
         raise OperatingPointError(
             f"no steady state found for {type(system).__name__} at inputs "
-            f"{ {k: float(v) for k, v in u.items()} } (residual {float(res):.2e} after {int(op.num_steps)} Newton steps). "
+            f"{ {k: float(v) for k, v in u.items()} } (residual {float(op.residual):.2e} after {int(op.num_steps)} Newton steps). "
             "A valve without a feedback spring, or a spool on its stop, may have none; start from a better x0 "
             "(e.g. the end of a simulation) or fix the integrating states with fixed={...}."
         )
