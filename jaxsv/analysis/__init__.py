@@ -2,6 +2,7 @@
 responses and servovalve metrics, linear fault models, nonlinear (bench-like) frequency
 responses, static characteristics, envelopes over operating grids, and sensitivities."""
 
+from .datasheet import datasheet as datasheet
 from .envelope import Envelope as Envelope
 from .envelope import frequency_envelope as frequency_envelope
 from .envelope import grid_params as grid_params
@@ -25,5 +26,12 @@ from .sensitivity import Sensitivity as Sensitivity
 from .sensitivity import bode_family as bode_family
 from .sensitivity import normalized_sensitivities as normalized_sensitivities
 from .sensitivity import valve_figures as valve_figures
+from .static import StaticCharacteristics as StaticCharacteristics
+from .static import flow_curve as flow_curve
+from .static import flow_pressure_family as flow_pressure_family
+from .static import leakage_curve as leakage_curve
+from .static import pressure_curve as pressure_curve
+from .static import quasi_static_sweep as quasi_static_sweep
+from .static import static_characteristics as static_characteristics
 from .swept_sine import SineResponse as SineResponse
 from .swept_sine import stepped_sine as stepped_sine

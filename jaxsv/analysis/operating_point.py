@@ -25,7 +25,7 @@ import numpy as np
 from ..parameters import require_x64
 from ..system import System
 
-__all__ = ["OperatingPoint", "OperatingPointError", "operating_point", "constant_inputs"]
+__all__ = ["OperatingPoint", "OperatingPointError", "operating_point", "constant_inputs", "newton_iterate"]
 
 _RATE_SCALE = 1e4  # 1/s: residuals are dx/dt / scale / this, about one per unit of scaled state
 
@@ -66,18 +66,12 @@ def constant_inputs(system: System, inputs) -> dict:
     return {n: jnp.asarray(inputs[n] if n in inputs else defaults[n], dtype=jnp.float64) for n in names}
 
 
-def _newton(residual, z0, args, rtol, atol, max_steps):
-    """Newton's method for ``residual(z, args) = 0``: iterations without gradient, then one
-    Newton step with it, which carries the implicit-function-theorem derivative
-    ``dz/dargs = -J^-1 dF/dargs`` exactly at convergence (forward and reverse mode).
-
-    Written with ``jnp.linalg.solve`` rather than optimistix/lineax so that it also runs inside
-    ``jax.shard_map`` (lineax's solve does not there, lineax#185)."""
-    frozen = jax.lax.stop_gradient(args)
+def newton_iterate(residual, z0, *, max_steps: int, atol: float, rtol: float = 0.0, residual_tol: float = 0.0):
+    """Plain Newton iterations on ``residual(z) = 0`` (no gradient through them), until the step
+    is below ``atol + rtol |z|``, the residual below ``residual_tol``, or ``max_steps``.
+    Returns ``(z, steps)``. Written with ``jnp.linalg.solve`` rather than optimistix/lineax so
+    that it also runs inside ``jax.shard_map`` (lineax's solve does not there, lineax#185)."""
     jac = jax.jacfwd(residual)
-
-    def step(z):
-        return jnp.linalg.solve(jac(z, frozen), residual(z, frozen))
 
     def cond(c):
         _, k, done = c
@@ -85,14 +79,25 @@ def _newton(residual, z0, args, rtol, atol, max_steps):
 
     def body(c):
         z, k, _ = c
-        dz = step(z)
+        r = residual(z)
+        dz = jnp.linalg.solve(jac(z), r)
         z_new = z - dz
-        small = jnp.all(jnp.abs(dz) <= atol + rtol * jnp.abs(z_new))
-        return z_new, k + 1, small | ~jnp.all(jnp.isfinite(z_new))
+        done = jnp.all(jnp.abs(dz) <= atol + rtol * jnp.abs(z_new)) | (jnp.max(jnp.abs(r)) <= residual_tol)
+        return z_new, k + 1, done | ~jnp.all(jnp.isfinite(z_new))
 
     z, steps, _ = jax.lax.while_loop(cond, body, (jax.lax.stop_gradient(z0), jnp.zeros((), jnp.int32), jnp.zeros((), bool)))
-    z = jax.lax.stop_gradient(z)
-    converged = jnp.all(jnp.abs(step(z)) <= 10.0 * (atol + rtol * jnp.abs(z))) & jnp.all(jnp.isfinite(z))
+    return jax.lax.stop_gradient(z), steps
+
+
+def _newton(residual, z0, args, rtol, atol, max_steps):
+    """Newton's method for ``residual(z, args) = 0``: :func:`newton_iterate`, then one Newton
+    step with gradients, which carries the implicit-function-theorem derivative
+    ``dz/dargs = -J^-1 dF/dargs`` exactly at convergence (forward and reverse mode)."""
+    frozen = jax.lax.stop_gradient(args)
+    jac = jax.jacfwd(residual)
+    z, steps = newton_iterate(lambda z: residual(z, frozen), z0, max_steps=max_steps, atol=atol, rtol=rtol)
+    step = jnp.linalg.solve(jac(z, frozen), residual(z, frozen))
+    converged = jnp.all(jnp.abs(step) <= 10.0 * (atol + rtol * jnp.abs(z))) & jnp.all(jnp.isfinite(z))
     # the differentiable final step
     z = z - jnp.linalg.solve(jax.lax.stop_gradient(jac(z, frozen)), residual(z, args))
     return z, converged, steps

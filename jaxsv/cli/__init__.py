@@ -18,7 +18,7 @@ from .common import EXIT_FAILED, EXIT_INPUT, InputError
 
 __all__ = ["main", "COMMANDS"]
 
-COMMANDS = ["simulate", "frequency", "listings"]
+COMMANDS = ["simulate", "frequency", "static", "listings"]
 """Subcommand modules of this package, in help order."""
 
 _DESCRIPTION = """\

@@ -1,0 +1,200 @@
+"""A servovalve datasheet: the catalogue figures of a parameter set, in bench units.
+
+:func:`datasheet` runs the static characteristics of :mod:`jaxsv.analysis.static` (SAE ARP 490
+definitions) and the small-signal frequency response of :mod:`jaxsv.analysis.frequency` at
+one operating condition and returns a flat dict, as a catalogue page or a bench acceptance
+sheet lists them. Static figures are steady-state (or quasi-static) properties, the same
+whether the coil is driven by a current amplifier or a voltage: they are computed on the
+current-driven valve (the bench set-up); ``drive`` chooses the input of the frequency response.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from .. import parameters, units
+from ..parameters import require_x64
+from ..systems import OpenLoop, PressureLoad
+from .frequency import servo_metrics
+from .operating_point import OperatingPointError
+from .static import (
+    _drive_per_ampere,
+    _rest_inputs,
+    _without_coulomb_friction,
+    drive_channel,
+    flow_curve,
+    flow_figures,
+    linear_model,
+    rated_current,
+    static_characteristics,
+)
+
+__all__ = ["datasheet", "DATASHEET_KEYS", "DATASHEET_UNITS", "RATED_FLOW_DROP"]
+
+RATED_FLOW_DROP = 1000.0 * 6894.757293168361
+"""Valve pressure drop of the rated-flow test [Pa]: 1000 psi (ARP 490 / MIL-V-27162 rate
+flow at 1000 psi total valve drop, i.e. supply minus return with the ports shorted)."""
+
+DATASHEET_KEYS = (
+    "rated_current_mA",
+    "static_gain_mm_per_mA",
+    "rated_flow_L_min",
+    "no_load_flow_gain_L_min_per_mA",
+    "pressure_gain_bar_per_mA",
+    "pilot_leakage_L_min",
+    "null_leakage_L_min",
+    "null_bias_mA",
+    "hysteresis_pct",
+    "threshold_pct",
+    "linearity_pct",
+    "symmetry_pct",
+    "bandwidth_3dB_Hz",
+    "bandwidth_90deg_Hz",
+)
+"""The figures of a datasheet, in order (each key names its unit)."""
+
+DATASHEET_UNITS = {
+    "rated_current_mA": "mA",
+    "static_gain_mm_per_mA": "mm/mA",
+    "rated_flow_L_min": "L/min",
+    "no_load_flow_gain_L_min_per_mA": "L/min/mA",
+    "pressure_gain_bar_per_mA": "bar/mA",
+    "pilot_leakage_L_min": "L/min",
+    "null_leakage_L_min": "L/min",
+    "null_bias_mA": "mA",
+    "hysteresis_pct": "%",
+    "threshold_pct": "%",
+    "linearity_pct": "%",
+    "symmetry_pct": "%",
+    "bandwidth_3dB_Hz": "Hz",
+    "bandwidth_90deg_Hz": "Hz",
+}
+
+DESCRIPTIONS = {
+    "rated_current_mA": "rated current",
+    "static_gain_mm_per_mA": "spool position per current (least-squares line through null, rated range)",
+    "rated_flow_L_min": "no-load flow at rated current, 1000 psi valve drop",
+    "no_load_flow_gain_L_min_per_mA": "nominal no-load flow gain (at the supply pressure)",
+    "pressure_gain_bar_per_mA": "blocked-port pressure gain, average slope within +-40 % of supply",
+    "pilot_leakage_L_min": "pilot-stage flow at null, blocked ports",
+    "null_leakage_L_min": "total internal leakage at null, blocked ports",
+    "null_bias_mA": "current for zero no-load flow",
+    "hysteresis_pct": "largest up/down current difference at equal flow, % rated",
+    "threshold_pct": "current increment after a reversal until the flow moves back 0.1 % of rated flow, % rated",
+    "linearity_pct": "largest current deviation from the nominal gain line, % rated",
+    "symmetry_pct": "(K+ - K-) / max(K+, K-) of the polarity flow gains",
+    "bandwidth_3dB_Hz": "x_v per drive: -3 dB amplitude frequency (linearised at null)",
+    "bandwidth_90deg_Hz": "x_v per drive: -90 deg phase frequency (linearised at null)",
+}
+"""One line per figure (for printed tables)."""
+
+
+def _valve_for(params, drive: str):
+    family = getattr(params, "family", None)
+    if family == "two_stage":
+        from ..valves import TwoStageValve
+
+        return TwoStageValve(drive=drive)
+    raise ValueError(f"no datasheet for valve family {family!r} yet; families: ['two_stage']")
+
+
+def _at_conditions(params, supply_pressure, temperature):
+    if supply_pressure is not None:
+        params = parameters.replace(params, "supply.pressure", supply_pressure)
+    if temperature is not None:
+        params = parameters.replace(params, "supply.temperature", temperature)
+    if float(params.supply.pressure) <= float(params.supply.return_pressure):
+        raise ValueError(
+            f"supply pressure {float(params.supply.pressure) / 1e6:g} MPa is not above the return pressure "
+            f"{float(params.supply.return_pressure) / 1e6:g} MPa"
+        )
+    return params
+
+
+def _null_state(system, params, current_system, x_current, i0):
+    """State and inputs of ``system`` (drive ``voltage`` or ``current``) at the null from the
+    null state of the current-driven ``current_system``: the same states plus the coil current
+    state ``i0`` [A] of a voltage drive."""
+    names_c = current_system.state_names
+    drive = drive_channel(system)
+    u = _rest_inputs(system, drive, i0 * _drive_per_ampere(system, params, drive))
+    missing = [n for n in system.state_names if n not in names_c]
+    if any(n != "current" for n in missing):
+        raise ValueError(f"cannot build the null state of {type(system).__name__}: states {missing} unknown")
+    x = jnp.stack([x_current[names_c.index(n)] if n in names_c else jnp.asarray(i0, dtype=jnp.float64)
+                   for n in system.state_names])
+    scale = system.state_scales(params)
+    res = float(jnp.max(jnp.abs(system.rhs(0.0, x, u, params) / scale / 1e4)))
+    if not np.isfinite(res) or res > 1e-6:
+        raise OperatingPointError(f"the null state of the {drive}-driven valve is not steady (residual {res:.2e})")
+    return x, u, drive
+
+
+def datasheet(params, *, supply_pressure=None, temperature=None, drive: str = "current", i_rated=None,
+              points: int = 41, sweep_period: float = 2.0) -> dict:
+    """The catalogue figures of a parameter set (bench units; the keys carry the unit).
+
+    Args:
+        params: the valve's parameter set (faults applied, if any).
+        supply_pressure: supply pressure [Pa] (default: the parameter set's).
+        temperature: oil temperature [K] (default: the parameter set's).
+        drive: ``"current"`` (current amplifier) or ``"voltage"`` (coil voltage, seed 000
+            eq. 1): the input of the frequency response; static figures do not depend on it.
+        i_rated: rated current [A] (default ``torque_motor.i_rated``).
+        points, sweep_period: grid size of the steady curves and period [s] of the quasi-static
+            sweep (see :func:`jaxsv.analysis.static.static_characteristics`).
+
+    Returns:
+        dict with the keys of :data:`DATASHEET_KEYS` (floats) and ``conditions`` (supply and
+        return pressure [MPa], temperature [degC], fluid, drive, parameter-set name).
+
+    Definitions (SAE ARP 490, see :mod:`jaxsv.analysis.static`): rated flow is the no-load flow
+    at rated current with 1000 psi valve pressure drop (supply set to return + 1000 psi for this
+    figure alone); every other figure is at the given supply pressure and temperature. The
+    bandwidths are those of the spool position per drive input, linearised at the null
+    (:func:`jaxsv.analysis.servo_metrics`) with Coulomb friction left out (a sliding spool's
+    friction has no small-signal slope; the amplitude-dependent response of a binding spool is
+    a job for a simulated frequency sweep).
+    """
+    require_x64()
+    if drive not in ("current", "voltage"):
+        raise ValueError(f"drive must be 'current' or 'voltage', got {drive!r}")
+    params = _at_conditions(params, supply_pressure, temperature)
+    ir = rated_current(params, i_rated)
+    valve_c = _valve_for(params, "current")
+    sc = static_characteristics(valve_c, params, i_rated=ir, points=points, sweep_period=sweep_period)
+    figs = sc.figures.bench()
+
+    # rated flow at 1000 psi valve drop: ARP 490's rated-flow condition
+    no_load_c = OpenLoop(valve_c, PressureLoad())
+    p_rated = parameters.replace(params, "supply.pressure", params.supply.return_pressure + RATED_FLOW_DROP)
+    rated = flow_figures(flow_curve(no_load_c, p_rated, jnp.linspace(-ir, ir, points)), ir).rated_flow
+
+    # bandwidths of x_v per drive, linearised at the null
+    i0 = float(sc.figures.null_bias)
+    null = flow_curve(no_load_c, params, jnp.full((1,), i0), start=i0)
+    if not bool(null.ok[0]):
+        raise OperatingPointError(f"no steady no-load state at the null bias {i0 * 1e3:.4g} mA")
+    system = OpenLoop(_valve_for(params, drive), PressureLoad())
+    x, u, channel = _null_state(system, params, no_load_c, null.states[0], i0)
+    # Coulomb friction has no small-signal slope on a sliding spool, and linearised at rest its
+    # smooth form is an arbitrary viscous damper F_c / v_friction: the bandwidths are those of
+    # the valve without it (friction shows in hysteresis and threshold)
+    sm = servo_metrics(linear_model(system, _without_coulomb_friction(params), x, u, channel), channel, "x_v")
+
+    out = {k: figs[k] for k in DATASHEET_KEYS if k in figs}
+    out["rated_flow_L_min"] = float(units.from_si(float(rated), "L/min"))
+    out["bandwidth_3dB_Hz"] = float(sm.bandwidth_3dB_Hz)
+    out["bandwidth_90deg_Hz"] = float(sm.bandwidth_90deg_Hz)
+    out = {k: out[k] for k in DATASHEET_KEYS}
+    out["conditions"] = {
+        "supply_pressure_MPa": float(params.supply.pressure) / 1e6,
+        "return_pressure_MPa": float(params.supply.return_pressure) / 1e6,
+        "temperature_C": float(units.from_si(float(params.supply.temperature), "degC")),
+        "fluid": params.fluid.name,
+        "drive": drive,
+        "params": params.name,
+        "rated_flow_valve_drop_psi": 1000.0,
+    }
+    return out

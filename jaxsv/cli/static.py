@@ -1,0 +1,326 @@
+"""``jaxsv static`` (static characteristic curves as CSV and PNG) and ``jaxsv datasheet``
+(the catalogue figures of a parameter set)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from .common import InputError, add_params_and_faults, load_faulted
+
+_CURVES = {
+    "flow": "no-load flow Q_L against current (ports shorted, P_L = 0)",
+    "pressure": "blocked-port load pressure P_L = P_A - P_B against current",
+    "leakage": "internal leakage at blocked ports against current: total, pilot stage, power stage",
+    "family": "load flow Q_L against load pressure P_L for several currents",
+}
+
+_STATIC_EPILOG = """\
+curves (--curve):
+  flow      no-load flow Q_L against coil current (ports shorted through a flow meter, P_L = 0)
+  pressure  load pressure P_L = P_A - P_B against current, control ports blocked
+  leakage   total internal leakage (supply flow) at blocked ports against current, with its
+            pilot-stage (Q_pilot) and power-stage (Q_spool_supply) parts
+  family    load flow Q_L against load pressure for several currents (--currents-mA)
+
+methods (--method):
+  steady        one steady state per current (Newton, continued from the null)
+  quasi-static  a slow triangular current cycle simulated as a bench records it (up and down
+                branches; spool friction, e.g. --fault slide_binding=2, opens a hysteresis loop);
+                columns time_s, current_mA, current_compensated_mA (shifted by the valve's lag),
+                branch (0 loading, -1 down, +1 up), then the outputs
+
+examples:
+  jaxsv static --params moog31 --curve flow --output flow.csv --plot flow.png
+  jaxsv static --curve flow --method quasi-static --fault slide_binding=2 --output hyst.csv
+  jaxsv static --curve pressure --max-current-mA 0.4 --output pressure.csv
+  jaxsv static --curve family --currents-mA 2,4,8 --output family.csv"""
+
+_DATASHEET_EPILOG = """\
+figures (SAE ARP 490 definitions; see jaxsv.analysis.static):
+  rated flow is the no-load flow at rated current with 1000 psi valve drop (supply set to
+  return + 1000 psi for it alone); every other figure is at the supply pressure and
+  temperature of the parameter set, or of --supply-pressure-MPa / --temperature-C. The
+  bandwidths are those of the spool position per drive input, linearised at the null with
+  Coulomb friction (slide binding) left out; friction shows in hysteresis and threshold.
+  A failed computation (no null within rated current, a broken feedback spring) exits with
+  status 1.
+
+examples:
+  jaxsv datasheet --params moog31
+  jaxsv datasheet --params moog31 --fault nozzle_clog_left=10% --temperature-C 80 --json"""
+
+
+def add_parser(sub) -> dict:
+    s = sub.add_parser(
+        "static",
+        help="static characteristic curves (flow, pressure, leakage, flow-load family) as CSV and PNG",
+        description="Compute a static characteristic curve of the valve, steady-state or quasi-static, and "
+        "write it as CSV (units in the headers: current_mA, Q_L_L_min, P_L_bar) and optionally a PNG plot. "
+        "The coil is driven by a current source (a bench current amplifier).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=_STATIC_EPILOG,
+    )
+    add_params_and_faults(s)
+    s.add_argument("--curve", required=True, choices=list(_CURVES), help="which characteristic curve (see below)")
+    s.add_argument("--method", choices=["steady", "quasi-static"], default="steady",
+                   help="steady states per current, or a simulated slow current cycle [steady]")
+    s.add_argument("--max-current-mA", type=float, default=None, metavar="I",
+                   help="currents span -I..+I (quasi-static: the cycle amplitude) [rated current; 5 %% of it for "
+                        "--curve pressure, where P_L saturates within a fraction of a mA]")
+    s.add_argument("--points", type=int, default=41, metavar="N",
+                   help="steady: number of currents (family: of load pressures) [41]")
+    s.add_argument("--currents-mA", default=None, metavar="LIST",
+                   help="family: comma-separated currents [25,50,75,100 %% of rated, both signs]")
+    s.add_argument("--max-load-pressure-MPa", type=float, default=None, metavar="P",
+                   help="family: load pressures span -P..+P [95 %% of supply minus return pressure]")
+    s.add_argument("--period-s", type=float, default=2.0, metavar="T",
+                   help="quasi-static: period of the triangular cycle (rate 4 I / T) [2]")
+    s.add_argument("--samples", type=int, default=2001, metavar="N", help="quasi-static: output times [2001]")
+    s.add_argument("--no-lag-compensation", action="store_true",
+                   help="quasi-static: keep the valve's dynamic lag in the branches (do not shift the current)")
+    s.add_argument("--output", required=True, metavar="CSV", help="CSV file to write (never overwritten without --overwrite)")
+    s.add_argument("--plot", metavar="PNG", help="also write a plot")
+    s.add_argument("--overwrite", action="store_true", help="replace existing output files")
+
+    d = sub.add_parser(
+        "datasheet",
+        help="the catalogue figures of a valve: rated flow, gains, leakage, null bias, hysteresis, bandwidths",
+        description="Print the datasheet of a parameter set (faults applied): rated current and flow, spool "
+        "and flow gains, pressure gain, pilot and null leakage, null bias, hysteresis, threshold, linearity, "
+        "symmetry and the -3 dB / -90 deg bandwidths, in bench units (mA, L/min, bar, %, Hz).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=_DATASHEET_EPILOG,
+    )
+    add_params_and_faults(d)
+    d.add_argument("--supply-pressure-MPa", type=float, default=None, metavar="P",
+                   help="supply pressure (gauge) [the parameter set's]")
+    d.add_argument("--temperature-C", type=float, default=None, metavar="T", help="oil temperature [the parameter set's]")
+    d.add_argument("--drive", choices=["current", "voltage"], default="current",
+                   help="input of the frequency response: current amplifier or coil voltage; static figures "
+                        "do not depend on it [current]")
+    d.add_argument("--json", action="store_true", help="print JSON (the figures and their conditions) instead of a table")
+    return {"static": run_static, "datasheet": run_datasheet}
+
+
+def _float_list(text: str, what: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"{what} {text!r}: write comma-separated numbers, e.g. 2,4,8") from None
+    if not values:
+        raise InputError(f"{what} {text!r}: no values")
+    return values
+
+
+def _check_static_args(a):
+    if a.points < 3:
+        raise InputError("--points must be at least 3")
+    if a.max_current_mA is not None and not a.max_current_mA > 0:
+        raise InputError("--max-current-mA must be > 0")
+    if a.max_load_pressure_MPa is not None and not a.max_load_pressure_MPa > 0:
+        raise InputError("--max-load-pressure-MPa must be > 0")
+    if a.method == "quasi-static":
+        if a.curve == "family":
+            raise InputError("--curve family has no quasi-static method: use --method steady")
+        if not a.period_s > 0:
+            raise InputError("--period-s must be > 0")
+        if a.samples < 16:
+            raise InputError("--samples must be at least 16")
+    if a.curve != "family" and (a.currents_mA is not None or a.max_load_pressure_MPa is not None):
+        raise InputError("--currents-mA and --max-load-pressure-MPa apply to --curve family only")
+
+
+def run_static(a) -> int:
+    import jax.numpy as jnp
+    import numpy as np
+
+    from .. import io, units
+    from ..analysis import static as st
+    from ..analysis.operating_point import OperatingPointError
+    from ..valves import TwoStageValve
+
+    _check_static_args(a)
+    io.check_writable(a.output, a.overwrite)
+    if a.plot:
+        io.check_writable(a.plot, a.overwrite)
+    params = load_faulted(a)
+    no_load, blocked = st.bench_systems(TwoStageValve(drive="current"))
+    ir = float(st.rated_current(params))
+    span = (a.max_current_mA * 1e-3 if a.max_current_mA is not None else (0.05 * ir if a.curve == "pressure" else ir))
+    system = blocked if a.curve in ("pressure", "leakage") else no_load
+    names = {
+        "flow": ["Q_L", "x_v", "Q_supply"],
+        "pressure": ["P_L", "P_A", "P_B", "x_v"],
+        "leakage": ["Q_supply", "Q_pilot", "Q_spool_supply", "P_L"],
+        "family": ["Q_L"],
+    }[a.curve]
+    title = f"{params.name}: {a.curve} curve ({a.method})" + (f", faults {', '.join(a.fault)}" if a.fault else "")
+
+    if a.method == "quasi-static":
+        start = _null_or_zero(st, no_load, params, ir) if system is blocked else 0.0
+        sweep = st.quasi_static_sweep(system, params, amplitude=span, period=a.period_s, offset=start,
+                                      samples=a.samples, output="P_L" if system is blocked else "Q_L",
+                                      compensate_lag=not a.no_lag_compensation)
+        cols = {"time_s": np.asarray(sweep.times),
+                "current_mA": np.asarray(sweep.current) * 1e3,
+                "current_compensated_mA": np.asarray(sweep.current_compensated) * 1e3,
+                "branch": np.asarray(sweep.branch, dtype=float)}
+        units_of = dict(system.output_units)
+        for n in names:
+            values, unit = st.bench_display(n, sweep.outputs[n], units_of[n])
+            cols[units.header(n, unit)] = values
+        io.write_csv(a.output, cols, overwrite=a.overwrite)
+        print(f"wrote {a.output} ({len(sweep.times)} rows: quasi-static cycle of +-{span * 1e3:g} mA, period "
+              f"{a.period_s:g} s, lag {float(sweep.lag) * 1e3:.3f} ms{' removed' if not a.no_lag_compensation else ''})")
+        if a.plot:
+            _plot_sweep(sweep, names[0], units_of[names[0]], a.plot, title, a.overwrite)
+            print(f"wrote {a.plot}")
+        return 0
+
+    if a.curve == "family":
+        dP = float(params.supply.pressure - params.supply.return_pressure)
+        pmax = a.max_load_pressure_MPa * 1e6 if a.max_load_pressure_MPa is not None else 0.95 * dP
+        if a.currents_mA is not None:
+            currents = np.array(_float_list(a.currents_mA, "--currents-mA")) * 1e-3
+        else:
+            currents = ir * np.array([-1.0, -0.75, -0.5, -0.25, 0.25, 0.5, 0.75, 1.0])
+        fam = st.flow_pressure_family(no_load, params, currents, np.linspace(-pmax, pmax, a.points))
+        if not bool(jnp.all(fam.ok)):
+            raise OperatingPointError(f"no steady state at {int(np.sum(~np.asarray(fam.ok)))} of {fam.ok.size} "
+                                      "(current, load pressure) points; reduce --max-load-pressure-MPa")
+        io.write_csv(a.output, fam.columns(), overwrite=a.overwrite)
+        print(f"wrote {a.output} ({fam.ok.size} rows: {len(currents)} currents x {a.points} load pressures)")
+        if a.plot:
+            _plot_family(fam, a.plot, title, a.overwrite)
+            print(f"wrote {a.plot}")
+        return 0
+
+    start = _null_or_zero(st, no_load, params, ir) if system is blocked else 0.0
+    grid = jnp.linspace(start - span, start + span, a.points) if system is blocked else jnp.linspace(-span, span, a.points)
+    curve = st.steady_states(system, params, grid, start=start)
+    if not bool(jnp.all(curve.ok)):
+        raise OperatingPointError(f"no steady state at {st._failed(curve)}")
+    io.write_csv(a.output, curve.columns(names), overwrite=a.overwrite)
+    print(f"wrote {a.output} ({a.points} rows, {len(names) + 1} columns)")
+    if a.plot:
+        _plot_curve(curve, names[:3] if a.curve == "leakage" else names[:1], a.plot, title, a.overwrite)
+        print(f"wrote {a.plot}")
+    return 0
+
+
+def _null_or_zero(st, no_load, params, ir):
+    """The null bias [A], where blocked-port continuations start (0 if the flow has no null
+    within rated current: the continuation then starts at zero current)."""
+    from ..analysis.operating_point import OperatingPointError
+
+    try:
+        return float(st.null_bias(no_load, params, i_rated=ir))
+    except OperatingPointError:
+        return 0.0
+
+
+def _axes(title):
+    import matplotlib
+
+    matplotlib.use("Agg")  # headless, as jaxsv.plotting
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return plt, fig, ax
+
+
+def _save(plt, fig, path, overwrite):
+    from .. import io
+
+    p = io.check_writable(path, overwrite)
+    fig.tight_layout()
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+
+
+def _label(name):
+    from ..plotting import LABELS
+
+    return {"Q_spool_supply": "power-stage flow"}.get(name, LABELS.get(name, name))
+
+
+def _plot_curve(curve, names, path, title, overwrite):
+    import numpy as np
+
+    from ..analysis.static import bench_display
+
+    plt, fig, ax = _axes(title)
+    unit = None
+    for n in names:
+        y, unit = bench_display(n, curve[n], curve.unit(n))
+        ax.plot(np.asarray(curve.current) * 1e3, y, lw=1.5, marker=".", ms=3, label=_label(n))
+    ax.set_xlabel("coil current [mA]")
+    ax.set_ylabel(f"{_label(names[0]) if len(names) == 1 else 'flow'} [{unit}]")
+    if len(names) > 1:
+        ax.legend(fontsize=8)
+    _save(plt, fig, path, overwrite)
+
+
+def _plot_sweep(sweep, name, si, path, title, overwrite):
+    import numpy as np
+
+    from ..analysis.static import bench_display
+
+    plt, fig, ax = _axes(title)
+    for branch, color, label in ((sweep.down, "C3", "down"), (sweep.up, "C0", "up")):
+        y, unit = bench_display(name, branch[name], si)
+        ax.plot(np.asarray(branch.current) * 1e3, y, color=color, lw=1.3, label=f"{label} branch")
+    ax.set_xlabel("coil current [mA]" + (" (lag-compensated)" if float(sweep.lag) != 0 else ""))
+    ax.set_ylabel(f"{_label(name)} [{unit}]")
+    ax.legend(fontsize=8)
+    _save(plt, fig, path, overwrite)
+
+
+def _plot_family(fam, path, title, overwrite):
+    import numpy as np
+
+    plt, fig, ax = _axes(title)
+    cmap = plt.get_cmap("viridis")
+    n = len(fam.currents)
+    for j, i in enumerate(np.asarray(fam.currents)):
+        ax.plot(np.asarray(fam.load_pressures) / 1e5, np.asarray(fam.Q_L[j]) * 6e4, color=cmap(j / max(n - 1, 1)),
+                lw=1.4, label=f"{i * 1e3:g} mA")
+    ax.set_xlabel("load pressure P_L [bar]")
+    ax.set_ylabel("load flow Q_L [L/min]")
+    ax.legend(fontsize=7, ncol=2)
+    _save(plt, fig, path, overwrite)
+
+
+def run_datasheet(a) -> int:
+    from ..analysis.datasheet import DATASHEET_KEYS, DATASHEET_UNITS, DESCRIPTIONS, datasheet
+    from ..units import to_si
+
+    params = load_faulted(a)
+    sp = None
+    if a.supply_pressure_MPa is not None:
+        if not a.supply_pressure_MPa > 0:
+            raise InputError("--supply-pressure-MPa must be > 0")
+        sp = a.supply_pressure_MPa * 1e6
+    temp = None if a.temperature_C is None else to_si(a.temperature_C, "degC")
+    sheet = datasheet(params, supply_pressure=sp, temperature=temp, drive=a.drive)
+    if a.json:
+        print(json.dumps(sheet, indent=2))
+        return 0
+    c = sheet["conditions"]
+    faults = f", faults {', '.join(a.fault)}" if a.fault else ""
+    print(f"datasheet of {c['params']}{faults}: supply {c['supply_pressure_MPa']:.3g} MPa (return "
+          f"{c['return_pressure_MPa']:.3g} MPa), {c['fluid']} at {c['temperature_C']:.3g} C, {c['drive']} drive")
+    for k in DATASHEET_KEYS:
+        print(f"  {_short(k):28s} {sheet[k]:>11.5g} {DATASHEET_UNITS[k]:9s} {DESCRIPTIONS[k]}")
+    return 0
+
+
+def _short(key: str) -> str:
+    for suffix in ("_mm_per_mA", "_L_min_per_mA", "_bar_per_mA", "_L_min", "_mA", "_pct", "_Hz"):
+        if key.endswith(suffix):
+            return key[: -len(suffix)]
+    return key
