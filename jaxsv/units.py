@@ -13,6 +13,7 @@ powers spelt with underscores: ``time_s``, ``current_mA``, ``flow_A_L_min`` (L/m
 from __future__ import annotations
 
 import math
+import re
 
 __all__ = [
     "UnitError",
@@ -153,7 +154,33 @@ _TABLE = {
 }
 
 
+_ALIASES = {
+    "sec": "s", "secs": "s", "msec": "ms", "°": "deg", "degree": "deg", "degrees": "deg", "Deg": "deg",
+    "LPM": "L/min", "psig": "psi", "PSI": "psi", "GPM": "gpm", "hz": "Hz", "HZ": "Hz", "db": "dB", "DB": "dB",
+    "ratio": "1", "none": "1", "µ": "u", "ohms": "ohm",
+}
+_POWER = re.compile(r"([A-Za-z])([23])(?![0-9^])")
+
+
+def _normalize(unit: str) -> str:
+    """Common spellings of bench exports: ``in3/s`` -> ``in^3/s``, ``m³`` -> ``m^3``, ``LPM``."""
+    u = unit.strip().replace("³", "3").replace("²", "2").replace("·", " ").replace("*", " ")
+    if u in _ALIASES:
+        return _ALIASES[u]
+    u = _POWER.sub(r"\1^\2", u)
+    return "/".join(_ALIASES.get(part.strip(), part.strip()) for part in u.split("/"))
+
+
 def _lookup(unit: str):
+    found = _lookup_exact(unit)
+    if found is None:
+        norm = _normalize(unit)
+        if norm != unit.strip():
+            found = _lookup_exact(norm)
+    return found
+
+
+def _lookup_exact(unit: str):
     u = unit.strip()
     if u in _TABLE:
         return _TABLE[u]

@@ -148,3 +148,14 @@ def test_linearised_closed_loop_step_matches_the_nonlinear_one(moog31, closed_lo
     x_lin, x_nl = np.asarray(y[:, 0]), np.asarray(r["x_p"])
     late = np.asarray(ts) > 5e-3
     np.testing.assert_allclose(x_lin[late], x_nl[late], rtol=0, atol=1e-2 * np.max(np.abs(x_nl)))
+
+
+def test_python_control_conversion_agrees(valve_lin):
+    control = pytest.importorskip("control")
+    _, ss = valve_lin
+    sys_c = ss.to_control()
+    f = np.array([10.0, 300.0, 2000.0])
+    h_c = np.asarray([sys_c(2j * np.pi * fi)[0, 0] for fi in f])  # current -> x_v
+    np.testing.assert_allclose(h_c, np.asarray(frequency_response(ss, f, "current", "x_v")), rtol=1e-8)
+    assert list(sys_c.input_labels) == ["current"] and "x_v" in sys_c.output_labels
+    del control
