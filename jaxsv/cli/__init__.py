@@ -1,7 +1,9 @@
 """The ``jaxsv`` command line.
 
 Each subcommand lives in its own module of this package and offers ``add_parser(subparsers)``
-and ``run(args) -> int``; :data:`COMMANDS` lists them in the order ``--help`` shows them.
+returning ``{command: run}`` with ``run(args) -> int``; :data:`COMMANDS` lists them in the order
+``--help`` shows them. Packages built on jaxsv add theirs through the entry-point group
+:data:`PLUGIN_GROUP`.
 Errors print one line, ``jaxsv: error: ...``, and exit non-zero (2 for bad input, 1 for a
 failed computation); no file is written then, and an existing file is never replaced without
 ``--overwrite``.
@@ -38,13 +40,24 @@ examples:
   jaxsv params moog31"""
 
 
+PLUGIN_GROUP = "jaxsv.commands"
+"""Entry-point group through which other packages add subcommands (the ``identification``
+package adds ``inspect``, ``fit`` and ``example-data``) without jaxsv importing them."""
+
+
+def _plugin_modules():
+    from importlib.metadata import entry_points
+
+    return [ep.load() for ep in sorted(entry_points(group=PLUGIN_GROUP), key=lambda e: e.name)]
+
+
 def _parser():
     top = argparse.ArgumentParser(prog="jaxsv", description=_DESCRIPTION, epilog=_EPILOG,
                                   formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = top.add_subparsers(dest="command", metavar="COMMAND")
     handlers = {}
-    for name in COMMANDS:
-        module = importlib.import_module(f"{__name__}.{name}")
+    modules = [importlib.import_module(f"{__name__}.{name}") for name in COMMANDS] + _plugin_modules()
+    for module in modules:
         for command, run in module.add_parser(sub).items():
             handlers[command] = run
     return top, handlers
