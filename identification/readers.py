@@ -287,7 +287,7 @@ def read_table(path, *, units: Mapping[str, str] | None = None, columns: Mapping
         if len(cells) > len(header_cells) and any(c.strip() for c in cells[len(header_cells):]):
             raise BenchDataError(f"{path}: row {n}: {len(cells)} cells for {len(header_cells)} columns")
         row = []
-        for (h, name, q, unit, si), cell in zip(meta, cells):
+        for (h, _, q, _, _), cell in zip(meta, cells):
             try:
                 v = _parse_cell(cell, decimal_comma)
             except ValueError:
