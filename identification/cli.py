@@ -9,12 +9,16 @@ import json
 from jaxsv.cli.common import InputError
 
 
-def _pairs(items, what):
+def _pairs(items, what, *, last: bool = False):
+    """``["Ch1=mA", ...]`` -> ``{"Ch1": "mA"}``; with ``last`` split at the last "=" (a header
+    may hold one, a unit never does)."""
     out = {}
     for text in items:
-        k, eq, v = text.partition("=")
+        k, eq, v = text.rpartition("=") if last else text.partition("=")
         if not eq or not k.strip() or not v.strip():
-            raise InputError(f"--{what} {text!r}: write NAME=VALUE")
+            raise InputError(f"--{what} {text!r}: write {'COLUMN=UNIT' if what == 'unit' else 'QUANTITY=COLUMN'}")
+        if k.strip() in out:
+            raise InputError(f"--{what} {k.strip()!r} is given twice")
         out[k.strip()] = v.strip()
     return out
 
@@ -41,19 +45,24 @@ def run_inspect(a) -> int:
     from .readers import BenchDataError, read_table
 
     try:
-        t = read_table(a.file, units=_pairs(a.unit, "unit"), columns=_pairs(a.column, "column"))
+        t = read_table(a.file, units=_pairs(a.unit, "unit", last=True), columns=_pairs(a.column, "column"))
     except BenchDataError as e:
         raise InputError(str(e)) from None
     d = t.describe()
     if a.json:
         print(json.dumps(d, indent=2))
         return 0
-    print(f"{d['file']}: {d['delimiter']}-separated" + (", decimal commas" if d["decimal_comma"] else "") + f", {d['data_rows']} data rows")
-    print(f"  {'column':26s} {'quantity':16s} {'unit':10s} {'SI':8s} {'min (SI)':>14s} {'max (SI)':>14s}")
+    print(f"{d['file']}: {d['delimiter']}-separated" + (", decimal commas" if d["decimal_comma"] else "")
+          + f", header at row {d['header_row']}" + (f", units at row {d['units_row']}" if d["units_row"] else "")
+          + f", {d['data_rows']} data rows")
+    print(f"  {'#':>3s} {'column':26s} {'quantity':16s} {'unit':10s} {'SI':8s} {'min (SI)':>14s} {'max (SI)':>14s}")
     for c in d["columns"]:
         lo = "-" if c["min"] is None else f"{c['min']:.6g}"
         hi = "-" if c["max"] is None else f"{c['max']:.6g}"
-        print(f"  {c['header'][:26]:26s} {c['quantity'] or '(not used)':16s} {c['unit']:10s} {c['si_unit']:8s} {lo:>14s} {hi:>14s}")
+        line = (f"  {c['column']:3d} {c['header'][:26]:26s} {c['quantity'] or '(not used)':16s} {c['unit'][:10]:10s} "
+                f"{c['si_unit']:8s} {lo:>14s} {hi:>14s}")
+        print(line + (f"  {c['note']}" if c["note"] else ""))
     segs = d["segments"]
     print(f"  {len(segs)} segment(s): " + "; ".join(f"{s['label']}: rows {s['first_row']}-{s['last_row']} ({s['rows']})" for s in segs))
+    print("  reads as: " + (", ".join(d["reads_as"]) or "nothing yet (name columns with --column QUANTITY=COLUMN)"))
     return 0

@@ -155,19 +155,38 @@ _TABLE = {
 
 
 _ALIASES = {
-    "sec": "s", "secs": "s", "msec": "ms", "°": "deg", "degree": "deg", "degrees": "deg", "Deg": "deg",
-    "LPM": "L/min", "psig": "psi", "PSI": "psi", "GPM": "gpm", "hz": "Hz", "HZ": "Hz", "db": "dB", "DB": "dB",
-    "ratio": "1", "none": "1", "µ": "u", "ohms": "ohm",
+    # time, angle, frequency, ratios
+    "sec": "s", "secs": "s", "msec": "ms", "°": "deg", "degree": "deg", "degrees": "deg", "Deg": "deg", "DEG": "deg",
+    "hz": "Hz", "HZ": "Hz", "db": "dB", "DB": "dB", "ratio": "1", "none": "1", "µ": "u", "ohms": "ohm",
+    # pressure (gauge pressures are pressures: jaxsv's pressures are gauge, referred to the return line)
+    "psig": "psi", "PSI": "psi", "PSIG": "psi", "Psi": "psi", "psid": "psi", "PSID": "psi", "lbf/in^2": "psi",
+    "lb/in^2": "psi", "barg": "bar", "Bar": "bar", "BAR": "bar",
+    # flow
+    "LPM": "L/min", "Lpm": "L/min", "GPM": "gpm", "Gpm": "gpm", "USgpm": "gpm", "cis": "in^3/s", "CIS": "in^3/s",
+    "ccm": "cm^3/min",
+    # length
+    "inches": "in", "in.": "in", "micron": "um", "microns": "um", "mils": "mil", "thou": "mil",
+    # temperature
+    "Celsius": "degC", "celsius": "degC", "Fahrenheit": "degF", "fahrenheit": "degF", "Kelvin": "K", "kelvin": "K",
 }
 _POWER = re.compile(r"([A-Za-z])([23])(?![0-9^])")
+_DEGREES = re.compile(r"^(?:°|deg\.?|degrees?)\s*([CF])$", re.IGNORECASE)
+_CUBIC = re.compile(r"\b(cu|sq)\.?\s*(in|ft|cm|mm|m)\b\.?", re.IGNORECASE)
 
 
 def _normalize(unit: str) -> str:
-    """Common spellings of bench exports: ``in3/s`` -> ``in^3/s``, ``m³`` -> ``m^3``, ``LPM``."""
+    """Common spellings of bench exports: ``in3/s`` and ``cu in/s`` -> ``in^3/s``, ``m³`` ->
+    ``m^3``, ``LPM`` -> ``L/min``, ``GPM``, ``psig``, ``deg C``/``℃``/``ºC`` -> ``degC``."""
     u = unit.strip().replace("³", "3").replace("²", "2").replace("·", " ").replace("*", " ")
+    u = u.replace("º", "°").replace("˚", "°").replace("℃", "°C").replace("℉", "°F")
     if u in _ALIASES:
         return _ALIASES[u]
+    if m := _DEGREES.match(u):
+        return "deg" + m.group(1).upper()
+    u = _CUBIC.sub(lambda m: m.group(2).lower() + ("^3" if m.group(1).lower() == "cu" else "^2"), u)
     u = _POWER.sub(r"\1^\2", u)
+    if u in _ALIASES:
+        return _ALIASES[u]
     return "/".join(_ALIASES.get(part.strip(), part.strip()) for part in u.split("/"))
 
 

@@ -1,0 +1,231 @@
+"""Experiments: what a fit compares with the model. Each turns a parameter set into a vector of
+residuals scaled by the measurement noise, differentiable in the parameters (forward mode, for
+Gauss-Newton / Levenberg-Marquardt Jacobians):
+
+* :class:`TimeDomain`: simulate the system with the measured input, compare outputs at the
+  sample times (``(model - measured) / noise`` per output);
+* :class:`FrequencyDomain`: compare a measured frequency response with the model's, either
+  linearised at the operating point (``mode="linear"``) or simulated as the bench measures it
+  (``mode="sine"``, :func:`jaxsv.analysis.stepped_sine` at the measured amplitude); residuals
+  are the log-magnitude ratio and the phase difference, ``ln|H_m / H_d| / noise_mag`` and
+  ``angle(H_m / H_d) / noise_phase``, which weigh every frequency alike;
+* :class:`StaticCurveExperiment`: a static curve (e.g. no-load flow against current) against
+  the model's steady states.
+
+Bench quantities map to model outputs through :data:`OUTPUT_OF` (``spool_position -> x_v``...).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxsv.analysis import linearize, operating_point
+from jaxsv.analysis.frequency import frequency_response
+from jaxsv.signals import Sampled
+from jaxsv.simulate import SolverSettings, simulate
+
+__all__ = ["OUTPUT_OF", "TimeDomain", "FrequencyDomain", "StaticCurveExperiment", "fit_settings", "noise_from_differences"]
+
+OUTPUT_OF = {
+    "current": "current",
+    "spool_position": "x_v",
+    "ram_position": "x_p",
+    "lvdt_voltage": "e_p",
+    "pressure_A": "P_A",
+    "pressure_B": "P_B",
+    "load_pressure": "P_L",
+    "flow": "Q_L",
+    "leakage": "Q_supply",
+    "pressure_1": "P1",
+    "pressure_2": "P2",
+}
+"""Bench quantity (see :data:`identification.readers.QUANTITIES`) -> model output name."""
+
+def fit_settings(rtol: float = 1e-8, atol: float = 1e-10) -> SolverSettings:
+    """Solver settings for fits: forward-mode sensitivities (Gauss-Newton Jacobians) at a tight
+    tolerance (the gradients of weakly acting parameters are only accurate to about the solver
+    tolerance, README "Solver choice")."""
+    return SolverSettings(rtol=rtol, atol=atol, adjoint="forward")
+
+
+class TimeDomain(eqx.Module):
+    """A measured time history: inputs as sampled signals, outputs with their noise levels.
+
+    Attributes:
+        system: the system simulated.
+        inputs: channel -> :class:`jaxsv.signals.Signal` (the measured command).
+        times: sample times [s].
+        measured: output name -> measured values at ``times`` (SI).
+        noise: output name -> the standard deviation of the measurement noise (SI).
+        start: ``"steady"`` (the operating point of the inputs at ``times[0]``, as a bench run
+            starting from rest at its initial command) or ``"rest"`` (the system's rest state).
+        settings: solver settings (default :func:`fit_settings`).
+        name: label in reports.
+    """
+
+    system: object = eqx.field(static=True)
+    inputs: dict
+    times: jnp.ndarray
+    measured: dict
+    noise: dict
+    start: str = eqx.field(static=True, default="steady")
+    settings: SolverSettings | None = None
+    name: str = eqx.field(static=True, default="time history")
+
+    def _x0(self, params):
+        if self.start == "rest":
+            return None
+        u0 = {k: s(self.times[0]) for k, s in self.inputs.items()}
+        return operating_point(self.system, params, u0, throw=False).x
+
+    def predict(self, params) -> dict:
+        """Model outputs at ``times`` (SI)."""
+        r = simulate(self.system, params, self.inputs, self.times, x0=self._x0(params), settings=self.settings or fit_settings(),
+                     throw=False)
+        return {k: jnp.where(r.ok, r[k], jnp.nan) for k in self.measured}
+
+    def residuals(self, params):
+        pred = self.predict(params)
+        return jnp.concatenate([(pred[k] - self.measured[k]) / self.noise[k] for k in self.measured])
+
+    @property
+    def size(self) -> int:
+        return int(sum(np.size(v) for v in self.measured.values()))
+
+    @classmethod
+    def from_history(cls, system, history, *, inputs: Mapping[str, str] | None = None, outputs=None, noise=None,
+                     start="steady", settings=None, name=None):
+        """Build from a :class:`identification.readers.TimeHistory`.
+
+        Args:
+            inputs: system channel -> bench quantity (default: the drive channel from the
+                ``current`` or ``voltage`` column; ``reference`` from ``voltage`` in closed loop).
+            outputs: bench quantities to fit (default: every recognised output column).
+            noise: bench quantity -> noise standard deviation (SI) (default: estimated from the
+                data's sample-to-sample differences, see :func:`noise_from_differences`).
+        """
+        sig = history.signals
+        if inputs is None:
+            channel = next(n for n in system.input_names if n not in system.input_defaults)
+            quantity = {"current": "current", "voltage": "voltage", "reference": "voltage"}.get(channel, channel)
+            inputs = {channel: quantity}
+        missing = [q for q in inputs.values() if q not in sig]
+        if missing:
+            raise ValueError(f"{history.source}: no {missing} column for the input(s) {list(inputs)}; columns are {sorted(sig)}")
+        if outputs is None:
+            outputs = [q for q in sig if q in OUTPUT_OF and q not in inputs.values() and OUTPUT_OF[q] in system.output_units]
+        bad = [q for q in outputs if q not in OUTPUT_OF or OUTPUT_OF[q] not in system.output_units]
+        if bad:
+            raise ValueError(f"cannot compare {bad} with {type(system).__name__}'s outputs {list(system.output_units)}")
+        if not outputs:
+            raise ValueError(f"{history.source}: no measured output to fit (columns {sorted(sig)})")
+        noise = dict(noise or {})
+        t = jnp.asarray(history.time)
+        meas = {OUTPUT_OF[q]: jnp.asarray(sig[q]) for q in outputs}
+        nz = {OUTPUT_OF[q]: float(noise[q]) if q in noise else noise_from_differences(sig[q]) for q in outputs}
+        ins = {ch: Sampled(history.time, sig[q]) for ch, q in inputs.items()}
+        return cls(system, ins, t, meas, nz, start, settings, name or f"{history.source} [{history.label}]")
+
+
+def noise_from_differences(y) -> float:
+    """Noise standard deviation of a smooth signal plus white noise, from its second
+    differences: ``std(y[k+1] - 2 y[k] + y[k-1]) / sqrt(6)`` (robustly, by the MAD), floored at
+    1e-12 of the signal range."""
+    y = np.asarray(y, dtype=float)
+    d2 = y[2:] - 2 * y[1:-1] + y[:-2]
+    mad = np.median(np.abs(d2 - np.median(d2))) * 1.4826
+    return float(max(mad / np.sqrt(6.0), 1e-12 * (np.ptp(y) + 1e-300)))
+
+
+class FrequencyDomain(eqx.Module):
+    """A measured frequency response of ``output`` per ``input``.
+
+    Attributes:
+        freq_Hz, H: frequencies and the complex response (SI units of output/input, or
+            relative, see ``relative``).
+        noise_mag: standard deviation of ln|H| (a relative magnitude error: 0.01 = 1 %).
+        noise_phase: standard deviation of the phase [rad].
+        mode: ``"linear"``: the linearised model at the operating point ``inputs``;
+            ``"sine"``: the stepped-sine simulation at ``amplitude`` about that point.
+        amplitude: input amplitude (SI) for ``mode="sine"``.
+        relative: compare shapes only: both responses are divided by their value at the lowest
+            frequency (bench data in dB of an unknown reference).
+    """
+
+    system: object = eqx.field(static=True)
+    input: str = eqx.field(static=True)
+    output: str = eqx.field(static=True)
+    freq_Hz: jnp.ndarray
+    H: jnp.ndarray
+    noise_mag: jnp.ndarray
+    noise_phase: jnp.ndarray
+    inputs: dict
+    mode: str = eqx.field(static=True, default="linear")
+    amplitude: float | None = None
+    relative: bool = eqx.field(static=True, default=False)
+    settings: SolverSettings | None = None
+    name: str = eqx.field(static=True, default="frequency response")
+
+    def model(self, params):
+        """The model's complex response at ``freq_Hz``."""
+        if self.mode == "linear":
+            op = operating_point(self.system, params, self.inputs, throw=False)
+            ss = linearize(self.system, params, op, inputs=[self.input], outputs=[self.output])
+            return frequency_response(ss, self.freq_Hz)
+        from jaxsv.analysis import stepped_sine
+
+        r = stepped_sine(self.system, params, self.freq_Hz, self.amplitude, input=self.input, output=self.output,
+                         offset=self.inputs, settings=self.settings or fit_settings(rtol=1e-7, atol=1e-12))
+        return jnp.where(r.ok, r.gain, jnp.nan)
+
+    def residuals(self, params):
+        Hm = self.model(params)
+        Hd = self.H
+        if self.relative:
+            Hm, Hd = Hm / Hm[0], Hd / Hd[0]
+        rho = Hm / Hd
+        return jnp.concatenate([jnp.log(jnp.abs(rho)) / self.noise_mag, jnp.angle(rho) / self.noise_phase])
+
+    @property
+    def size(self) -> int:
+        return 2 * int(np.size(self.freq_Hz))
+
+
+class StaticCurveExperiment(eqx.Module):
+    """A static curve: ``output`` (e.g. ``Q_L``) at steady state against the drive ``x`` (SI),
+    with ``noise`` the output's measurement noise. Steady states are found along a continuation
+    from the null (non-differentiable) and then polished by a differentiable Newton step
+    (:func:`jaxsv.analysis.operating_point`)."""
+
+    system: object = eqx.field(static=True)
+    drive: str = eqx.field(static=True)
+    output: str = eqx.field(static=True)
+    x: jnp.ndarray
+    y: jnp.ndarray
+    noise: jnp.ndarray
+    name: str = eqx.field(static=True, default="static curve")
+
+    def predict(self, params):
+        from jaxsv.analysis.static import steady_states
+
+        guess = steady_states(self.system, jax.lax.stop_gradient(params), self.x)
+
+        def one(xk, x_guess):
+            u = {n: jnp.asarray(self.system.input_defaults.get(n, 0.0)) for n in self.system.input_names}
+            u[self.drive] = xk
+            op = operating_point(self.system, params, u, x0=x_guess, throw=False)
+            return self.system.outputs(0.0, op.x, op.u, params)[self.output]
+
+        return jax.vmap(one)(self.x, jax.lax.stop_gradient(guess.states))
+
+    def residuals(self, params):
+        return (self.predict(params) - self.y) / self.noise
+
+    @property
+    def size(self) -> int:
+        return int(np.size(self.x))

@@ -1,0 +1,436 @@
+"""Fitting physical parameters to experiments.
+
+``fit(params, experiments, free=[...])`` minimises the sum of squared noise-scaled residuals of
+all experiments (parameters shared between them, e.g. three swept-sine amplitudes) over the free
+parameters, in the unconstrained coordinates of :mod:`identification.free`.
+
+Solvers (``method=``):
+
+* ``"lm"`` (default): Levenberg-Marquardt with Marquardt's diagonal scaling and Nielsen's damping
+  update; Jacobians by forward-mode autodiff through the simulation. Chosen by measurement:
+  on this kind of problem Gauss-Newton-type steps reach the noise floor in ten-odd iterations,
+  where first-order optimisers (Adam at 150 iterations) do not (shared/JAX_NOTES.md sec. 8).
+* ``"gn"``: Gauss-Newton with step halving.
+* ``"adam"``, ``"lbfgs"``: optax optimisers on the cost (gradient ``J^T r``), for comparison
+  and for very rough costs.
+
+All starts of a multi-start run (``starts=N``: random points within the bounds besides the given
+start) are one vmapped evaluation per iteration. Iterations run from Python, so progress is shown
+and the stop criteria (cost change, step, gradient, iterations) are ours; a fit whose residuals
+cannot be evaluated at the start, or whose cost diverges, stops with :class:`FitError` saying which
+experiment and why.
+
+The result (:class:`FitResult`) carries estimates with units, standard errors and correlations
+from the Gauss-Newton covariance (``(J^T J)^-1`` for noise-scaled residuals, times the residual
+variance when the noise level was estimated), 95 % intervals, an identifiability report from the
+singular values of the relative-sensitivity Jacobian, the residuals per experiment, and it saves
+the fitted parameter set (``save``), which reloads with :func:`jaxsv.load_params`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from collections.abc import Mapping, Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .free import FreeParameters, free_parameters
+
+__all__ = ["FitError", "FitResult", "Identifiability", "fit", "robust_transform"]
+
+
+class FitError(RuntimeError):
+    """A fit that cannot start or that diverged."""
+
+
+def robust_transform(r, kind: str | None, c: float = 3.0):
+    """Residuals whose squares are a robust loss: ``"cauchy"`` gives sum c^2 log(1 + (r/c)^2),
+    ``"huber"`` Huber's loss with threshold ``c`` (in noise standard deviations); ``None``
+    leaves them (least squares). Smooth with finite derivatives at 0."""
+    if kind is None:
+        return r
+    u = (r / c) ** 2
+    if kind == "cauchy":
+        # r * sqrt(log(1 + u) / u), with the series near u = 0
+        f = jnp.where(u > 1e-8, jnp.log1p(jnp.where(u > 1e-8, u, 1.0)) / jnp.where(u > 1e-8, u, 1.0), 1.0 - u / 2)
+        return r * jnp.sqrt(f)
+    if kind == "huber":
+        a = jnp.abs(r)
+        big = a > c
+        scale = jnp.where(big, jnp.sqrt(jnp.where(big, (2 * c * a - c * c), 1.0)) / jnp.where(big, a, 1.0), 1.0)
+        return r * scale
+    raise ValueError(f"robust must be None, 'cauchy' or 'huber', got {kind!r}")
+
+
+class _Objective(eqx.Module):
+    """Residuals of all experiments as a function of the free coordinates ``z``."""
+
+    params: object
+    experiments: tuple
+    free: FreeParameters = eqx.field(static=True)
+    robust: str | None = eqx.field(static=True)
+    robust_c: float = eqx.field(static=True)
+
+    def __call__(self, z):
+        p = self.free.apply(self.params, z)
+        r = jnp.concatenate([e.residuals(p) for e in self.experiments])
+        return robust_transform(r, self.robust, self.robust_c)
+
+
+@eqx.filter_jit
+def _residuals(obj, z):
+    return jax.vmap(obj)(z)
+
+
+@eqx.filter_jit
+def _residuals_and_jacobian(obj, z):
+    return jax.vmap(lambda zz: (obj(zz), jax.jacfwd(obj)(zz)))(z)
+
+
+@dataclasses.dataclass
+class Identifiability:
+    """What the data can and cannot determine, from the singular values of the Jacobian of the
+    residuals with respect to the relative parameter changes ``d r / d ln theta``."""
+
+    singular_values: np.ndarray
+    condition_number: float
+    null_directions: list  # list of dicts parameter -> weight of the near-null combinations
+    undetermined: list  # parameters the data cannot determine
+    column_norms: dict  # parameter -> |d r / d ln theta|
+
+    def text(self) -> str:
+        lines = [f"singular values of d r / d ln theta: {', '.join(f'{s:.3g}' for s in self.singular_values)}"
+                 f" (condition number {self.condition_number:.3g})"]
+        for d in self.null_directions:
+            combo = " ".join(f"{w:+.2f} ln {n}" for n, w in d.items())
+            lines.append(f"near-null combination (poorly determined): {combo}")
+        if self.undetermined:
+            lines.append(f"the data cannot determine: {', '.join(self.undetermined)}")
+        else:
+            lines.append("every free parameter is determined by the data")
+        return "\n".join(lines)
+
+
+@dataclasses.dataclass
+class FitResult:
+    """Outcome of :func:`fit` (SI units)."""
+
+    params: object
+    start: object
+    free: FreeParameters
+    estimates: np.ndarray
+    start_values: np.ndarray
+    std_errors: np.ndarray
+    ci95: np.ndarray  # (p, 2): 95 % interval, mapped from the unconstrained coordinates
+    correlation: np.ndarray
+    covariance: np.ndarray
+    cost: float  # 0.5 * sum of squared residuals
+    chi2: float
+    dof: int
+    noise_known: bool
+    iterations: int
+    converged: bool
+    message: str
+    history: list
+    residuals: dict  # experiment name -> residual vector (noise-scaled)
+    identifiability: Identifiability
+    start_costs: np.ndarray
+    seconds: float
+    method: str
+
+    @property
+    def values(self) -> dict:
+        return dict(zip(self.free.names, self.estimates))
+
+    def table(self) -> str:
+        lines = [f"{'parameter':28s} {'start':>12s} {'estimate':>12s} {'std error':>11s} {'rel.':>7s}  95 % interval [unit]"]
+        for k, n in enumerate(self.free.names):
+            rel = self.std_errors[k] / abs(self.estimates[k]) if self.estimates[k] else np.inf
+            lines.append(f"{n:28s} {self.start_values[k]:12.6g} {self.estimates[k]:12.6g} {self.std_errors[k]:11.3g} "
+                         f"{100 * rel:6.2f}%  [{self.ci95[k, 0]:.6g}, {self.ci95[k, 1]:.6g}] {self.free.units[k]}")
+        return "\n".join(lines)
+
+    def report(self) -> str:
+        """A text report: convergence, fit quality, estimates, correlations, identifiability."""
+        out = [
+            f"fit ({self.method}): {'converged' if self.converged else 'NOT converged'} after {self.iterations} iterations "
+            f"in {self.seconds:.1f} s ({self.message})",
+            f"cost 0.5*chi2 = {self.cost:.6g}; chi2/dof = {self.chi2 / max(self.dof, 1):.4g} with {self.dof} degrees of freedom"
+            + ("" if self.noise_known else " (noise level estimated from the residuals)"),
+        ]
+        if self.start_costs.size > 1:
+            out.append(f"multi-start: {self.start_costs.size} starts, costs from {np.nanmin(self.start_costs):.4g} to {np.nanmax(self.start_costs):.4g}")
+        out += ["", self.table(), ""]
+        if len(self.free.names) > 1:
+            pairs = [(abs(self.correlation[i, j]), i, j) for i in range(len(self.free.names)) for j in range(i)]
+            pairs.sort(reverse=True)
+            strong = [f"{self.free.names[i]} ~ {self.free.names[j]}: {self.correlation[i, j]:+.3f}" for c, i, j in pairs[:5] if c > 0.5]
+            out.append("strongest correlations: " + ("; ".join(strong) if strong else "none above 0.5"))
+        out.append(self.identifiability.text())
+        for name, r in self.residuals.items():
+            out.append(f"residual RMS (noise units) {name}: {float(np.sqrt(np.mean(np.square(r)))):.4g} over {np.size(r)} points")
+        return "\n".join(out)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary."""
+        return {
+            "method": self.method, "converged": self.converged, "message": self.message, "iterations": self.iterations,
+            "seconds": self.seconds, "cost": self.cost, "chi2": self.chi2, "dof": self.dof, "noise_known": self.noise_known,
+            "parameters": {n: {"unit": self.free.units[k], "start": float(self.start_values[k]), "estimate": float(self.estimates[k]),
+                               "std_error": float(self.std_errors[k]), "ci95": [float(x) for x in self.ci95[k]]}
+                           for k, n in enumerate(self.free.names)},
+            "correlation": self.correlation.tolist(),
+            "identifiability": {"singular_values": self.identifiability.singular_values.tolist(),
+                                "condition_number": self.identifiability.condition_number,
+                                "null_directions": self.identifiability.null_directions,
+                                "undetermined": self.identifiability.undetermined},
+            "residual_rms": {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in self.residuals.items()},
+            "history": [float(c) for c in self.history],
+        }
+
+    def save(self, path, *, description: str = "", overwrite: bool = False):
+        """Write the fitted parameter set; each fitted value's source says estimate, standard
+        error and interval."""
+        from jaxsv.params import save_params
+
+        sources = {n: f"fitted: {self.estimates[k]:.6g} +- {self.std_errors[k]:.3g} {self.free.units[k]} (1 sigma), "
+                      f"95 % [{self.ci95[k, 0]:.6g}, {self.ci95[k, 1]:.6g}]" for k, n in enumerate(self.free.names)}
+        return save_params(self.params, path, sources=sources, description=description or f"fitted by jaxsv ({self.method})",
+                           overwrite=overwrite)
+
+    def save_json(self, path, *, overwrite: bool = False):
+        from jaxsv.io import check_writable
+
+        p = check_writable(path, overwrite)
+        p.write_text(json.dumps(self.to_dict(), indent=2))
+        return p
+
+
+def _identifiability(J_rel, names, tol=1e-3) -> Identifiability:
+    _, s, Vt = np.linalg.svd(J_rel, full_matrices=False)
+    cond = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+    norms = {n: float(np.linalg.norm(J_rel[:, k])) for k, n in enumerate(names)}
+    null, undetermined = [], []
+    ref = s[0] if s.size else 1.0
+    for k in range(s.size):
+        if s[k] < tol * ref:
+            v = Vt[k]
+            null.append({names[j]: float(v[j]) for j in np.argsort(-np.abs(v)) if abs(v[j]) > 0.1})
+    for n, c in norms.items():
+        if c < tol * ref:
+            undetermined.append(n)
+    for d in null:  # a near-null direction dominated by one parameter: that one is undetermined
+        top = max(d, key=lambda k: abs(d[k]))
+        if abs(d[top]) > 0.9 and top not in undetermined:
+            undetermined.append(top)
+    return Identifiability(s, cond, null, undetermined, norms)
+
+
+def _starts(free: FreeParameters, z0, n, seed):
+    rng = np.random.default_rng(seed)
+    zs = [z0]
+    for _ in range(n):
+        z = []
+        for k, kind in enumerate(free.kind):
+            if kind in ("loglogistic", "logistic"):
+                z.append(rng.uniform(-2.5, 2.5))  # sigmoid 0.08-0.92 of the range
+            else:
+                z.append(z0[k] + rng.uniform(-1.0, 1.0))
+        zs.append(np.array(z))
+    return np.stack(zs)
+
+
+def fit(
+    params,
+    experiments: Sequence,
+    free: Sequence[str],
+    *,
+    bounds: Mapping[str, tuple] | None = None,
+    method: str = "lm",
+    starts: int = 0,
+    seed: int = 0,
+    robust: str | None = None,
+    robust_c: float = 3.0,
+    max_iterations: int = 50,
+    ftol: float = 1e-10,
+    xtol: float = 1e-8,
+    gtol: float = 1e-8,
+    learning_rate: float = 0.05,
+    noise_known: bool | None = None,
+    progress: bool | callable = False,
+) -> FitResult:
+    """Fit the parameters ``free`` of ``params`` to ``experiments``.
+
+    Args:
+        params: the starting parameter set (the other parameters stay as they are).
+        experiments: :class:`identification.experiments.TimeDomain`, ``FrequencyDomain``,
+            ``StaticCurveExperiment`` (or anything with ``residuals(params)`` and ``size``).
+        free: dotted names of the parameters to fit.
+        bounds: name -> (low, high) (SI); default the physical range.
+        method: ``"lm"``, ``"gn"``, ``"adam"`` or ``"lbfgs"``.
+        starts: extra random starts within the bounds (vmapped with the given start).
+        robust: ``None`` (least squares), ``"cauchy"`` or ``"huber"`` with threshold ``robust_c``
+            noise standard deviations.
+        max_iterations, ftol, xtol, gtol: stop criteria (relative cost reduction, actual or
+            predicted; relative step in z; largest cosine between the residual vector and a
+            Jacobian column, MINPACK's gradient test).
+        noise_known: whether the experiments' noise levels are true ones (covariance
+            ``(J^T J)^-1``) or not (scaled by chi2/dof); default: True unless a robust loss is used.
+        progress: ``True`` prints one line per iteration to stderr (or a callable
+            ``(iteration, cost, lambda)``).
+    """
+    if method not in ("lm", "gn", "adam", "lbfgs"):
+        raise ValueError(f"method must be 'lm', 'gn', 'adam' or 'lbfgs', got {method!r}")
+    if not experiments:
+        raise ValueError("no experiments to fit")
+    t_start = time.perf_counter()
+    fp = free_parameters(params, list(free), bounds)
+    obj = _Objective(params, tuple(experiments), fp, robust, float(robust_c))
+    z0 = fp.z(fp.values(params))
+    Z = jnp.asarray(_starts(fp, z0, starts, seed))
+    S, p = Z.shape
+    n = int(sum(e.size for e in experiments))
+    if n <= p:
+        raise FitError(f"{n} residuals for {p} free parameters: the data cannot determine them (need more data points)")
+    say = progress if callable(progress) else (lambda k, c, lam: print(f"  iteration {k:3d}  cost {c:.8g}  lambda {lam:.2g}", file=sys.stderr)) if progress else None
+
+    R, J = (np.asarray(a) for a in _residuals_and_jacobian(obj, Z))
+    ok0 = np.all(np.isfinite(R), axis=1) & np.all(np.isfinite(J), axis=(1, 2))
+    if not ok0[0]:
+        bad = _first_bad_experiment(experiments, fp.apply(params, jnp.asarray(z0)))
+        raise FitError(f"the residuals cannot be evaluated at the starting parameters ({bad}); check the start values, "
+                       "the data's units, and that the model simulates these inputs")
+    cost = np.where(ok0, 0.5 * np.sum(R**2, axis=1), np.inf)
+    Zc = np.asarray(Z)
+    lam = np.full(S, 1e-3)
+    nu = np.full(S, 2.0)
+    done = ~ok0
+    history = [float(cost[0])]
+    best_hist = [cost.copy()]
+    message = "maximum number of iterations"
+    opt_state = None
+    if method in ("adam", "lbfgs"):
+        import optax
+
+        opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
+        opt_state = jax.vmap(opt.init)(jnp.asarray(Zc))
+    it = 0
+    for it in range(1, max_iterations + 1):
+        g = np.einsum("snp,sn->sp", J, R)
+        if method in ("lm", "gn"):
+            H = np.einsum("snp,snq->spq", J, J)
+            d = np.maximum(np.diagonal(H, axis1=1, axis2=2), 1e-12 * np.max(np.diagonal(H, axis1=1, axis2=2), axis=1, keepdims=True))
+            damp = (lam if method == "lm" else np.zeros(S))[:, None] * d
+            A = H + np.einsum("sp,pq->spq", damp, np.eye(p))
+            step = -np.linalg.solve(A, g[..., None])[..., 0]
+        else:
+            upd, opt_state = jax.vmap(lambda st, gg, zz, cc: opt.update(gg, st, zz, value=cc, grad=gg,
+                                                                          value_fn=lambda z: 0.5 * jnp.sum(obj(z) ** 2))
+                                      if method == "lbfgs" else opt.update(gg, st, zz))(opt_state, jnp.asarray(g), jnp.asarray(Zc), jnp.asarray(cost))
+            step = np.asarray(upd)
+        step = np.where(done[:, None], 0.0, step)
+        Zt = Zc + step
+        Rt = np.asarray(_residuals(obj, jnp.asarray(Zt)))
+        ct = np.where(np.all(np.isfinite(Rt), axis=1), 0.5 * np.sum(Rt**2, axis=1), np.inf)
+        if method in ("lm", "gn"):
+            pred = -(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
+            rho = np.where(pred > 0, (cost - ct) / np.where(pred > 0, pred, 1.0), -1.0)
+            accept = (ct < cost) & ~done
+            if method == "lm":
+                lam = np.where(accept, lam * np.maximum(1 / 3, 1 - (2 * rho - 1) ** 3), lam * nu)
+                nu = np.where(accept, 2.0, nu * 2)
+            else:  # Gauss-Newton: halve rejected steps
+                retry = ~accept & ~done
+                for _ in range(10):
+                    if not retry.any():
+                        break
+                    step = np.where(retry[:, None], step / 2, step)
+                    Zh = Zc + step
+                    Rh = np.asarray(_residuals(obj, jnp.asarray(Zh)))
+                    ch = np.where(np.all(np.isfinite(Rh), axis=1), 0.5 * np.sum(Rh**2, axis=1), np.inf)
+                    better = retry & (ch < cost)
+                    Zt, ct = np.where(better[:, None], Zh, Zt), np.where(better, ch, ct)
+                    accept |= better
+                    retry &= ~better
+        else:
+            accept = np.isfinite(ct) & ~done
+        prev = cost.copy()
+        Zc = np.where(accept[:, None], Zt, Zc)
+        cost = np.where(accept, ct, cost)
+        if accept.any():
+            Rn, Jn = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zc)))
+            R = np.where(accept[:, None], Rn, R)
+            J = np.where(accept[:, None, None], Jn, J)
+        history.append(float(cost[0]))
+        if say:
+            say(it, float(np.min(cost)), float(lam[int(np.argmin(cost))]))
+        # MINPACK-style tests: relative cost reduction (actual, and predicted for a rejected
+        # step), relative step, and the cosine between the residual and the Jacobian columns
+        small_f = (accept & (np.abs(prev - cost) <= ftol * np.maximum(cost, 1e-300)))
+        if method in ("lm", "gn"):
+            small_f |= ~accept & (pred <= ftol * np.maximum(prev, 1e-300))
+        small_x = np.linalg.norm(step, axis=1) <= xtol * (np.linalg.norm(Zc, axis=1) + xtol)
+        gn = np.abs(np.einsum("snp,sn->sp", J, R))
+        scale = np.linalg.norm(J, axis=1) * np.linalg.norm(R, axis=1, keepdims=True)
+        small_g = np.max(np.where(scale > 0, gn / np.where(scale > 0, scale, 1.0), 0.0), axis=1) <= gtol
+        stuck = (lam > 1e12) if method == "lm" else np.zeros(S, bool)
+        best_hist.append(cost.copy())
+        stalled = np.zeros(S, bool)
+        if len(best_hist) > 5:  # five iterations that gained less than 1e-6 of the cost: the noise floor
+            old_c = best_hist[-6]
+            stalled = np.isfinite(cost) & (old_c - cost <= 1e-6 * np.maximum(cost, 1e-300))
+        done |= small_f | small_x | small_g | stuck | stalled
+        if not np.isfinite(cost[0]) or (cost[0] > 1e30):
+            raise FitError(f"the fit diverged at iteration {it} (cost {cost[0]:g}); tighten the bounds or start closer")
+        if done.all():
+            message = "cost change below ftol" if small_f.any() else "step below xtol" if small_x.any() else \
+                "gradient below gtol" if small_g.any() else "cost stalled for 5 iterations (noise floor)" if stalled.any() else \
+                "damping grew without progress"
+            break
+    best = int(np.nanargmin(np.where(np.isfinite(cost), cost, np.nan)))
+    zb = Zc[best]
+    Rb, Jb = R[best], J[best]
+    fitted = fp.apply(params, jnp.asarray(zb))
+    theta = fp.values(fitted)
+    dth = np.asarray(fp.dtheta_dz(jnp.asarray(zb)))
+    chi2 = float(np.sum(Rb**2))
+    dof = n - p
+    known = (robust is None) if noise_known is None else noise_known
+    s2 = 1.0 if known else chi2 / max(dof, 1)
+    JtJ = Jb.T @ Jb
+    try:
+        cov_z = s2 * np.linalg.inv(JtJ)
+    except np.linalg.LinAlgError:
+        cov_z = s2 * np.linalg.pinv(JtJ)
+    cov = cov_z * np.outer(dth, dth)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    sez = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
+    lo = np.asarray(fp.theta(jnp.asarray(zb - 1.96 * sez)))
+    hi = np.asarray(fp.theta(jnp.asarray(zb + 1.96 * sez)))
+    ci = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    dlnth_dz = np.where(theta != 0, dth / np.where(theta != 0, theta, 1.0), dth)  # signed zero-valued: per unit
+    ident = _identifiability(np.nan_to_num(Jb / dlnth_dz[None, :]), list(fp.names))
+    pieces, k0 = {}, 0
+    for e in experiments:
+        pieces[getattr(e, "name", type(e).__name__)] = Rb[k0:k0 + e.size]
+        k0 += e.size
+    converged = bool(done[best]) and message != "maximum number of iterations" and message != "damping grew without progress"
+    return FitResult(fitted, params, fp, theta, fp.values(params), se, ci, corr, cov, 0.5 * chi2, chi2, dof, known, it, converged,
+                     message, history, pieces, ident, cost, time.perf_counter() - t_start, method)
+
+
+def _first_bad_experiment(experiments, params) -> str:
+    for e in experiments:
+        r = np.asarray(eqx.filter_jit(lambda e, q: e.residuals(q))(e, params))
+        if not np.all(np.isfinite(r)):
+            return f"experiment {getattr(e, 'name', type(e).__name__)!r} gives non-finite residuals at {np.count_nonzero(~np.isfinite(r))} of {r.size} points"
+    return "non-finite Jacobian"
