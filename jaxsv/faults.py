@@ -9,6 +9,10 @@ differentiated and estimated::
 
 Each valve family registers its faults with :func:`register_fault`; :func:`list_faults` gives
 each fault's meaning, unit and range. A magnitude of 0 is always the healthy valve.
+
+A fault may carry its failure mode and effects analysis (:class:`FMEA`: effect, criticality,
+failure rate per flight hour, source); :func:`fmea_prior` turns it into a prior rate for ranking
+fault hypotheses, :func:`fmea_entry` builds it from a table given row by row.
 """
 
 from __future__ import annotations
@@ -22,6 +26,11 @@ import numpy as np
 from . import parameters as P
 
 __all__ = [
+    "FMEA",
+    "FMEARow",
+    "fmea_entry",
+    "fmea_prior",
+    "fmea_priors",
     "Fault",
     "FaultError",
     "register_fault",
@@ -31,11 +40,94 @@ __all__ = [
     "apply_faults",
     "scaling_fault",
     "additive_fault",
+    "transform_fault",
 ]
 
 
 class FaultError(ValueError):
     """An unknown fault, or a magnitude outside the fault's range."""
+
+
+class FMEA(NamedTuple):
+    """A fault's entry in a failure mode and effects analysis (FMEA) table.
+
+    A failure mode that the table lists under several effects (seed 000 Table 1: upstream
+    orifice clogging and a deformed feedback spring cause a gain change *or* a null shift) holds
+    all of them in ``effect``, and its ``failure_rate_per_fh`` is the *sum* of those rows'
+    ranges: the mode occurs if it occurs with any of its effects, so its rate is not lower than
+    that of one row (the hull of the ranges would give it a lower geometric mean than a mode
+    listed once). This reads each row's rate as the rate of each mode in it, which the table
+    does not say in words.
+
+    Attributes:
+        effect: the effect(s) on the valve, one string per table row, e.g. ``("null shift",)``.
+        criticality: the table's criticality, e.g. ``"minor"``.
+        failure_rate_per_fh: (low, high) occurrence rate per flight hour.
+        source: where the data come from, e.g. ``"seed 000 Table 1"``.
+        table_fault: the failure mode as the table names it, e.g. ``"Nozzle orifice clogging"``.
+        dispatch_impact: the table's dispatchability impact (``None``: not given).
+        share: the fraction of the mode's rate that falls to this fault: 0.5 for each of a
+            symmetric pair (left and right nozzle) that the table names as one mode.
+        note: any assumption made in attributing the entry to the fault.
+    """
+
+    effect: tuple[str, ...]
+    criticality: str
+    failure_rate_per_fh: tuple[float, float]
+    source: str
+    table_fault: str = ""
+    dispatch_impact: bool | None = None
+    share: float = 1.0
+    note: str = ""
+
+
+class FMEARow(NamedTuple):
+    """One row of an FMEA table: an effect, its criticality and rate, and the failure modes
+    (the table's names) that cause it."""
+
+    effect: str
+    criticality: str
+    failure_rate_per_fh: tuple[float, float]
+    modes: tuple[str, ...]
+    dispatch_impact: bool | None = None
+
+
+def fmea_entry(rows, mode: str, source: str, *, share: float = 1.0, note: str = "") -> FMEA:
+    """The :class:`FMEA` of failure mode ``mode`` from a table given as :class:`FMEARow` s:
+    every row naming it contributes its effect, and the rates add up (see :class:`FMEA`)."""
+    hits = [r for r in rows if mode in r.modes]
+    if not hits:
+        raise ValueError(f"{mode!r} is in no row of the table ({source})")
+    crit = tuple(dict.fromkeys(r.criticality for r in hits))
+    impacts = {r.dispatch_impact for r in hits}
+    return FMEA(
+        effect=tuple(r.effect for r in hits),
+        criticality=" / ".join(crit),
+        failure_rate_per_fh=(sum(r.failure_rate_per_fh[0] for r in hits), sum(r.failure_rate_per_fh[1] for r in hits)),
+        source=source,
+        table_fault=mode,
+        dispatch_impact=impacts.pop() if len(impacts) == 1 else None,
+        share=share,
+        note=note,
+    )
+
+
+def fmea_prior(fault) -> float | None:
+    """Prior occurrence rate per flight hour of a :class:`Fault` (or an :class:`FMEA`): the
+    geometric mean of its rate range times its share; ``None`` for a fault without FMEA data.
+
+    For a Bayesian ranking of fault hypotheses over one flight hour this is the prior
+    probability of each fault (the rates are far below one, so rate and probability agree)."""
+    fmea = fault.fmea if isinstance(fault, Fault) else fault
+    if fmea is None:
+        return None
+    lo, hi = fmea.failure_rate_per_fh
+    return float(fmea.share * np.sqrt(lo * hi))
+
+
+def fmea_priors(params_or_family) -> dict[str, float]:
+    """:func:`fmea_prior` of every fault of a family that has FMEA data, by fault name."""
+    return {f.name: fmea_prior(f) for f in list_faults(params_or_family) if f.fmea is not None}
 
 
 class Fault(NamedTuple):
@@ -48,6 +140,8 @@ class Fault(NamedTuple):
         bounds: (low, high) range of the magnitude; 0 (healthy) lies inside.
         apply: ``(params, magnitude) -> params``; pure, differentiable in ``magnitude``.
         parameters: dotted names of the parameters it changes.
+        fmea: its failure mode and effects data (:class:`FMEA`), or ``None`` where the source
+            table does not list it.
     """
 
     name: str
@@ -56,6 +150,7 @@ class Fault(NamedTuple):
     bounds: tuple[float, float]
     apply: Callable[[Any, Any], Any]
     parameters: tuple[str, ...]
+    fmea: FMEA | None = None
 
 
 _REGISTRY: dict[str, dict[str, Fault]] = {}
@@ -121,21 +216,36 @@ def apply_faults(params, faults: Mapping[str, Any]):
     return params
 
 
-def scaling_fault(name: str, description: str, parameter_names: tuple[str, ...], bounds=(0.0, 1.0)) -> Fault:
-    """A fault that removes the fraction ``m`` of parameters: ``value -> value * (1 - m)``."""
+def transform_fault(name: str, description: str, unit: str, bounds, changes: Mapping[str, Callable[[Any, Any], Any]],
+                    *, fmea: FMEA | None = None) -> Fault:
+    """A fault that maps each named parameter by its own rule: ``changes`` is
+    ``{dotted name: (value, m) -> new value}``; each rule must return ``value`` at ``m = 0``
+    and be differentiable in ``m``."""
+    changes = dict(changes)
 
     def apply(params, m):
-        for n in parameter_names:
-            params = P.replace(params, n, P.get(params, n) * (1.0 - m))
+        for n, rule in changes.items():
+            params = P.replace(params, n, rule(P.get(params, n), m))
         return params
 
-    return Fault(name, description, "1", bounds, apply, tuple(parameter_names))
+    return Fault(name, description, unit, tuple(bounds), apply, tuple(changes), fmea)
 
 
-def additive_fault(name: str, description: str, parameter_name: str, unit: str, bounds) -> Fault:
+def scaling_fault(name: str, description: str, parameter_names: tuple[str, ...], bounds=(0.0, 1.0), *,
+                  fmea: FMEA | None = None) -> Fault:
+    """A fault that removes the fraction ``m`` of parameters: ``value -> value * (1 - m)``."""
+    return transform_fault(name, description, "1", bounds, {n: _scale_down for n in parameter_names}, fmea=fmea)
+
+
+def additive_fault(name: str, description: str, parameter_name: str, unit: str, bounds, *,
+                   fmea: FMEA | None = None) -> Fault:
     """A fault that adds its magnitude to one parameter: ``value -> value + m``."""
+    return transform_fault(name, description, unit, bounds, {parameter_name: _add}, fmea=fmea)
 
-    def apply(params, m):
-        return P.replace(params, parameter_name, P.get(params, parameter_name) + m)
 
-    return Fault(name, description, unit, bounds, apply, (parameter_name,))
+def _scale_down(value, m):
+    return value * (1.0 - m)
+
+
+def _add(value, m):
+    return value + m

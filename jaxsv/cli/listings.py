@@ -4,8 +4,9 @@ from __future__ import annotations
 
 
 def add_parser(sub) -> dict:
-    f = sub.add_parser("faults", help="list the faults of a valve family with meaning, unit and range",
-                       description="List the named faults that --fault accepts, with their unit and range.")
+    f = sub.add_parser("faults", help="list the faults of a valve family with meaning, unit, range and FMEA data",
+                       description="List the named faults that --fault accepts, with their unit, range and, where "
+                       "the source lists them, their FMEA data (effect, criticality, failure rate per flight hour).")
     f.add_argument("--params", default="moog31", metavar="NAME|FILE", help="parameter set whose family's faults to list [moog31]")
     p = sub.add_parser("params", help="list built-in parameter sets, or show one with units and sources",
                        description="Without NAME: list the built-in parameter sets. With NAME or FILE: print every "
@@ -23,6 +24,11 @@ def run_faults(a) -> int:
         lo, hi = fl.bounds
         unit = "(fraction)" if fl.unit == "1" else fl.unit
         print(f"  {fl.name:28s} [{lo:g}, {hi:g}] {unit:12s} {fl.description}")
+        if fl.fmea is not None:
+            e = fl.fmea
+            share = "" if e.share == 1.0 else f", {e.share:g} of it to this fault"
+            print(f"  {'':28s} FMEA ({e.source}, '{e.table_fault}'): {'; '.join(e.effect)}; {e.criticality}; "
+                  f"{e.failure_rate_per_fh[0]:.2g} to {e.failure_rate_per_fh[1]:.2g} per flight hour{share}")
     return 0
 
 

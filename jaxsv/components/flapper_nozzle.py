@@ -47,7 +47,7 @@ class FlapperNozzle(Section):
     xf0: jnp.ndarray = parameter("m", (1e-6, 5e-4), "flapper-nozzle clearance at the null x_f0")
     Cdf: jnp.ndarray = parameter("1", (0.1, 1.0), "nozzle curtain discharge coefficient C_df")
     Cd0: jnp.ndarray = parameter("1", (0.1, 1.0), "upstream orifice discharge coefficient C_d0")
-    r_flapper: jnp.ndarray = parameter("m", (1e-3, 0.1), "armature pivot to nozzle axis r")
+    r_flapper: jnp.ndarray = parameter("m", (1e-6, 0.1), "armature pivot to nozzle axis r (near 0: a flapper broken off)")
     Re_cr: jnp.ndarray = parameter("1", (1.0, 1e3), "critical jet Reynolds number of the pilot orifices")
     k_contact: jnp.ndarray = parameter("N/m", (1e3, 1e9), "flapper-on-nozzle contact stiffness")
     c_contact: jnp.ndarray = parameter("N s/m", (0.0, 1e4), "flapper-on-nozzle contact damping")

@@ -84,7 +84,7 @@ class Armature(Section):
 
     Ja: jnp.ndarray = parameter("kg m^2", (1e-10, 1e-3), "armature-flapper moment of inertia J_a")
     Ba: jnp.ndarray = parameter("N m s/rad", (0.0, 1.0), "armature viscous damping B_a")
-    Ka: jnp.ndarray = parameter("N m/rad", (0.0, 1e3), "flexure-tube (centring spring) stiffness K_a")
+    Ka: jnp.ndarray = parameter("N m/rad", (0.0, 1e5), "flexure-tube (centring spring) stiffness K_a (above 1e3: a jammed armature)")
 
     def angular_acceleration(self, torque, theta, omega):
         """d(omega)/dt [rad/s^2] under the net applied ``torque`` [N m] (motor, pilot, feedback
