@@ -35,6 +35,7 @@ import math
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import equinox as eqx
 import jax
@@ -113,6 +114,9 @@ class Identifiability:
             lines.append(f"near-null combination (poorly determined): {combo}")
         if self.undetermined:
             lines.append(f"the data cannot determine: {', '.join(self.undetermined)}")
+        elif self.null_directions:
+            mixed = sorted({n for d in self.null_directions for n in d})
+            lines.append(f"the data determine only combinations of: {', '.join(mixed)} (fix all but one, or add a test that separates them)")
         else:
             lines.append("every free parameter is determined by the data")
         return "\n".join(lines)
@@ -307,14 +311,86 @@ def fit(
         bad = _first_bad_experiment(experiments, fp.apply(params, jnp.asarray(z0)))
         raise FitError(f"the residuals cannot be evaluated at the starting parameters ({bad}); check the start values, "
                        "the data's units, and that the model simulates these inputs")
+    b = minimise(obj, Z, R, J, method=method, max_iterations=max_iterations, ftol=ftol, xtol=xtol, gtol=gtol,
+                 learning_rate=learning_rate, progress=say)
+    if not np.isfinite(b.cost[0]) or b.cost[0] > 1e30:
+        raise FitError(f"the fit diverged (cost {b.cost[0]:g}); tighten the bounds or start closer")
+    Zc, R, J, cost, done, it, history = b.z, b.residuals, b.jacobian, b.cost, b.done, b.iterations, b.history
+    best = int(np.nanargmin(np.where(np.isfinite(cost), cost, np.nan)))
+    message = b.messages[best]
+    zb = Zc[best]
+    Rb, Jb = R[best], J[best]
+    fitted = fp.apply(params, jnp.asarray(zb))
+    theta = np.asarray(fp.theta(jnp.asarray(zb)))
+    dth = np.asarray(fp.dtheta_dz(jnp.asarray(zb)))
+    chi2 = float(np.sum(Rb**2))
+    dof = n - p
+    known = (robust is None) if noise_known is None else noise_known
+    s2 = 1.0 if known else chi2 / max(dof, 1)
+    JtJ = Jb.T @ Jb
+    try:
+        cov_z = s2 * np.linalg.inv(JtJ)
+    except np.linalg.LinAlgError:
+        cov_z = s2 * np.linalg.pinv(JtJ)
+    cov = cov_z * np.outer(dth, dth)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    sez = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
+    lo = np.asarray(fp.theta(jnp.asarray(zb - 1.96 * sez)))
+    hi = np.asarray(fp.theta(jnp.asarray(zb + 1.96 * sez)))
+    ci = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    dlnth_dz = np.where(theta != 0, dth / np.where(theta != 0, theta, 1.0), dth)  # signed zero-valued: per unit
+    ident = _identifiability(np.nan_to_num(Jb / dlnth_dz[None, :]), list(fp.names))
+    pieces, k0 = {}, 0
+    for e in experiments:
+        pieces[getattr(e, "name", type(e).__name__)] = Rb[k0:k0 + e.size]
+        k0 += e.size
+    converged = bool(done[best]) and message in CONVERGED
+    return FitResult(fitted, params, fp, theta, fp.values(params), se, ci, corr, cov, 0.5 * chi2, chi2, dof, known, it, converged,
+                     message, history, pieces, ident, cost, time.perf_counter() - t_start, method)
+
+
+CONVERGED = ("cost change below ftol", "step below xtol", "gradient below gtol", "cost stalled for 5 iterations (noise floor)")
+"""The stop reasons of :func:`minimise` that mean convergence (the others: "maximum number of
+iterations", "damping grew without progress", "cannot be evaluated at the start")."""
+
+
+class Minimised(NamedTuple):
+    """Per start (first axis): final coordinates, residuals, Jacobian, cost, whether it
+    stopped, and why; ``iterations`` and ``history`` (the first start's cost) are shared."""
+
+    z: np.ndarray
+    residuals: np.ndarray
+    jacobian: np.ndarray
+    cost: np.ndarray
+    done: np.ndarray
+    messages: list
+    iterations: int
+    history: list
+
+
+def minimise(obj, Z, R, J, *, method: str = "lm", mask=None, max_iterations: int = 50, ftol: float = 1e-10,
+             xtol: float = 1e-8, gtol: float = 1e-8, learning_rate: float = 0.05, progress=None) -> Minimised:
+    """Least squares ``0.5 |obj(z)|^2`` from every row of ``Z`` at once (residuals ``R`` and
+    Jacobians ``J`` given at ``Z``; one vmapped evaluation per iteration for all rows).
+
+    ``mask`` (same shape as ``Z``, 0/1) freezes the coordinates marked 0 in each row (the
+    objective should then not depend on them, e.g. ``obj(z * mask)``): rows may be different
+    hypotheses of one model. Levenberg-Marquardt with Nielsen's damping update and Marquardt's
+    diagonal scaling, Gauss-Newton with step halving, or optax's Adam / L-BFGS.
+    """
+    Zc = np.asarray(Z, dtype=float)
+    S, p = Zc.shape
+    free = np.ones((S, p)) if mask is None else np.asarray(mask, dtype=float)
+    ok0 = np.all(np.isfinite(R), axis=1) & np.all(np.isfinite(J), axis=(1, 2))
     cost = np.where(ok0, 0.5 * np.sum(R**2, axis=1), np.inf)
-    Zc = np.asarray(Z)
     lam = np.full(S, 1e-3)
     nu = np.full(S, 2.0)
     done = ~ok0
+    messages = ["maximum number of iterations" if ok else "cannot be evaluated at the start" for ok in ok0]
     history = [float(cost[0])]
     best_hist = [cost.copy()]
-    message = "maximum number of iterations"
     opt_state = None
     if method in ("adam", "lbfgs"):
         import optax
@@ -323,18 +399,19 @@ def fit(
         opt_state = jax.vmap(opt.init)(jnp.asarray(Zc))
     it = 0
     for it in range(1, max_iterations + 1):
-        g = np.einsum("snp,sn->sp", J, R)
+        g = np.einsum("snp,sn->sp", J, R) * free
         if method in ("lm", "gn"):
             H = np.einsum("snp,snq->spq", J, J)
-            d = np.maximum(np.diagonal(H, axis1=1, axis2=2), 1e-12 * np.max(np.diagonal(H, axis1=1, axis2=2), axis=1, keepdims=True))
-            damp = (lam if method == "lm" else np.zeros(S))[:, None] * d
-            A = H + np.einsum("sp,pq->spq", damp, np.eye(p))
-            step = -np.linalg.solve(A, g[..., None])[..., 0]
+            diag = np.diagonal(H, axis1=1, axis2=2)
+            d = np.maximum(diag, 1e-12 * np.max(diag, axis=1, keepdims=True))
+            damp = (lam if method == "lm" else np.zeros(S))[:, None] * d + (1.0 - free)
+            A = H + damp[:, :, None] * np.eye(p)[None]
+            step = -np.linalg.solve(A, g[..., None])[..., 0] * free
         else:
             upd, opt_state = jax.vmap(lambda st, gg, zz, cc: opt.update(gg, st, zz, value=cc, grad=gg,
                                                                           value_fn=lambda z: 0.5 * jnp.sum(obj(z) ** 2))
                                       if method == "lbfgs" else opt.update(gg, st, zz))(opt_state, jnp.asarray(g), jnp.asarray(Zc), jnp.asarray(cost))
-            step = np.asarray(upd)
+            step = np.asarray(upd) * free
         step = np.where(done[:, None], 0.0, step)
         Zt = Zc + step
         Rt = np.asarray(_residuals(obj, jnp.asarray(Zt)))
@@ -369,8 +446,8 @@ def fit(
             R = np.where(accept[:, None], Rn, R)
             J = np.where(accept[:, None, None], Jn, J)
         history.append(float(cost[0]))
-        if say:
-            say(it, float(np.min(cost)), float(lam[int(np.argmin(cost))]))
+        if progress:
+            progress(it, float(np.min(cost)), float(lam[int(np.argmin(cost))]))
         # MINPACK-style tests: relative cost reduction (actual, and predicted for a rejected
         # step), relative step, and the cosine between the residual and the Jacobian columns
         small_f = (accept & (np.abs(prev - cost) <= ftol * np.maximum(cost, 1e-300)))
@@ -386,46 +463,16 @@ def fit(
         if len(best_hist) > 5:  # five iterations that gained less than 1e-6 of the cost: the noise floor
             old_c = best_hist[-6]
             stalled = np.isfinite(cost) & (old_c - cost <= 1e-6 * np.maximum(cost, 1e-300))
-        done |= small_f | small_x | small_g | stuck | stalled
-        if not np.isfinite(cost[0]) or (cost[0] > 1e30):
-            raise FitError(f"the fit diverged at iteration {it} (cost {cost[0]:g}); tighten the bounds or start closer")
+        for k in np.flatnonzero(~done):
+            reason = ("cost change below ftol" if small_f[k] else "step below xtol" if small_x[k] else "gradient below gtol"
+                      if small_g[k] else "cost stalled for 5 iterations (noise floor)" if stalled[k] else
+                      "damping grew without progress" if stuck[k] else None)
+            if reason:
+                messages[k] = reason
+                done[k] = True
         if done.all():
-            message = "cost change below ftol" if small_f.any() else "step below xtol" if small_x.any() else \
-                "gradient below gtol" if small_g.any() else "cost stalled for 5 iterations (noise floor)" if stalled.any() else \
-                "damping grew without progress"
             break
-    best = int(np.nanargmin(np.where(np.isfinite(cost), cost, np.nan)))
-    zb = Zc[best]
-    Rb, Jb = R[best], J[best]
-    fitted = fp.apply(params, jnp.asarray(zb))
-    theta = fp.values(fitted)
-    dth = np.asarray(fp.dtheta_dz(jnp.asarray(zb)))
-    chi2 = float(np.sum(Rb**2))
-    dof = n - p
-    known = (robust is None) if noise_known is None else noise_known
-    s2 = 1.0 if known else chi2 / max(dof, 1)
-    JtJ = Jb.T @ Jb
-    try:
-        cov_z = s2 * np.linalg.inv(JtJ)
-    except np.linalg.LinAlgError:
-        cov_z = s2 * np.linalg.pinv(JtJ)
-    cov = cov_z * np.outer(dth, dth)
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    sez = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
-    lo = np.asarray(fp.theta(jnp.asarray(zb - 1.96 * sez)))
-    hi = np.asarray(fp.theta(jnp.asarray(zb + 1.96 * sez)))
-    ci = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(se, se)
-    dlnth_dz = np.where(theta != 0, dth / np.where(theta != 0, theta, 1.0), dth)  # signed zero-valued: per unit
-    ident = _identifiability(np.nan_to_num(Jb / dlnth_dz[None, :]), list(fp.names))
-    pieces, k0 = {}, 0
-    for e in experiments:
-        pieces[getattr(e, "name", type(e).__name__)] = Rb[k0:k0 + e.size]
-        k0 += e.size
-    converged = bool(done[best]) and message != "maximum number of iterations" and message != "damping grew without progress"
-    return FitResult(fitted, params, fp, theta, fp.values(params), se, ci, corr, cov, 0.5 * chi2, chi2, dof, known, it, converged,
-                     message, history, pieces, ident, cost, time.perf_counter() - t_start, method)
+    return Minimised(Zc, R, J, cost, done, messages, it, history)
 
 
 def _first_bad_experiment(experiments, params) -> str:

@@ -1,5 +1,4 @@
-"""The identification subcommands of ``jaxsv`` (added through the ``jaxsv.commands`` entry
-point): ``inspect`` (how a bench file reads)."""
+"""``jaxsv inspect``: how a bench file reads."""
 
 from __future__ import annotations
 
@@ -9,7 +8,7 @@ import json
 from jaxsv.cli.common import InputError
 
 
-def _pairs(items, what, *, last: bool = False):
+def pairs(items, what, *, last: bool = False):
     """``["Ch1=mA", ...]`` -> ``{"Ch1": "mA"}``; with ``last`` split at the last "=" (a header
     may hold one, a unit never does)."""
     out = {}
@@ -42,10 +41,10 @@ def add_parser(sub) -> dict:
 
 
 def run_inspect(a) -> int:
-    from .readers import BenchDataError, read_table
+    from ..readers import BenchDataError, read_table
 
     try:
-        t = read_table(a.file, units=_pairs(a.unit, "unit", last=True), columns=_pairs(a.column, "column"))
+        t = read_table(a.file, units=pairs(a.unit, "unit", last=True), columns=pairs(a.column, "column"))
     except BenchDataError as e:
         raise InputError(str(e)) from None
     d = t.describe()

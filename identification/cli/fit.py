@@ -1,0 +1,200 @@
+"""``jaxsv fit``: physical parameters of a valve from bench files."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+from jaxsv.cli.common import EXIT_FAILED, InputError, add_params_and_faults, add_system_options, build_system, load_faulted
+
+from .inspect import pairs
+
+KINDS = ("step", "sweep", "bode", "static")
+OUT_FILES = ("fitted.toml", "report.txt", "report.json", "fit.png")
+
+_EPILOG = """\
+kinds:
+  step    time histories (any command: steps, chirps, ramps): the model is simulated with the
+          recorded command (current, voltage or reference column) and compared with every
+          recognised output column (spool/ram position, flows, pressures)
+  sweep   swept- or stepped-sine frequency responses with an amplitude column: compared with the
+          nonlinear model's stepped-sine response at each sweep's amplitude (seed 001's test)
+  bode    frequency responses compared with the model linearised at the operating point
+  static  a static curve (--curve, default current:flow): steady states of the model
+
+examples:
+  jaxsv example-data bench
+  jaxsv fit bench/step.csv --free feedback_spring.Kf,torque_motor.M0,armature.Ka --out fit-step
+  jaxsv fit bench/sweeps.csv --kind bode --free feedback_spring.Kf,spool.d_spool --out fit-bode
+  jaxsv fit bench/flow.csv --kind static --free ports.w,torque_motor.M0 --noise flow=0.05L/min
+
+writes into --out: fitted.toml (the parameter set with the fitted values and their intervals
+as sources; reload it with --params), report.txt, report.json and fit.png (fitted vs measured).
+Exit status 1 when the fit does not converge (the files are still written)."""
+
+
+def add_parser(sub) -> dict:
+    f = sub.add_parser(
+        "fit", help="fit physical parameters to bench data (step, swept sine, Bode, static curve)",
+        description="Fit the free physical parameters of a valve model to test-bench files by Levenberg-Marquardt "
+        "(or Gauss-Newton / optax), starting from --params. Reports estimates with standard errors, 95 %% intervals, "
+        "correlations and which parameters the data cannot determine. Check how a file reads with 'jaxsv inspect' first.",
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=_EPILOG,
+    )
+    f.add_argument("data", nargs="+", help="bench file(s) of the same kind; all are fitted at once with shared parameters")
+    f.add_argument("--free", required=True, metavar="NAME,NAME",
+                   help="parameters to fit, comma separated (see 'jaxsv params'), e.g. feedback_spring.Kf,torque_motor.M0")
+    f.add_argument("--kind", choices=KINDS, default="step", help="what the files hold [step]")
+    add_params_and_faults(f)
+    add_system_options(f)
+    f.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI", help="bounds of a free parameter in SI (repeatable)")
+    f.add_argument("--output", default=None, metavar="NAME",
+                   help="sweep/bode: the model output the response is of (x_v, x_p, e_p, Q_L ...) [x_v open loop, x_p closed loop]")
+    f.add_argument("--curve", default="current:flow", metavar="X:Y", help="static: the curve's quantities [current:flow]")
+    f.add_argument("--noise", action="append", default=[], metavar="QUANTITY=VALUE",
+                   help="measurement noise (1 sigma) of a column, with its unit: spool_position=0.3um, flow=0.05L/min; "
+                        "for sweep/bode magnitude=1%% (of the ratio) and phase=0.5deg. Without it the noise is estimated "
+                        "and the intervals are scaled by the residual")
+    f.add_argument("--unit", action="append", default=[], metavar="COLUMN=UNIT", help="override or supply a column's unit")
+    f.add_argument("--column", action="append", default=[], metavar="QUANTITY=COLUMN", help="say which column holds a quantity")
+    f.add_argument("--method", choices=["lm", "gn", "adam", "lbfgs"], default="lm", help="optimiser [lm]")
+    f.add_argument("--starts", type=int, default=0, metavar="N", help="extra random starts within the bounds, vmapped [0]")
+    f.add_argument("--robust", choices=["cauchy", "huber"], default=None, help="robust loss against outliers [least squares]")
+    f.add_argument("--max-iterations", type=int, default=100, metavar="N", help="[100]")
+    f.add_argument("--out", type=Path, default=Path("fit"), metavar="DIR", help=f"folder for {', '.join(OUT_FILES)} [fit]")
+    f.add_argument("--overwrite", action="store_true", help="replace files already in --out")
+    f.add_argument("--quiet", action="store_true", help="no per-iteration progress")
+    return {"fit": run_fit}
+
+
+_NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def parse_value(text: str, what: str) -> tuple[float, str]:
+    """``"0.3um"`` -> ``(3e-7, "m")``; ``"1%"`` -> ``(0.01, "1")``; a bare number is SI."""
+    from jaxsv import units
+
+    m = _NUMBER.match(text)
+    if not m:
+        raise InputError(f"{what} {text!r}: write a number with its unit, e.g. 0.3um")
+    value, unit = float(m.group(1)), m.group(2)
+    if not unit:
+        return value, ""
+    if unit == "%":
+        return value / 100.0, "1"
+    return float(units.to_si(value, unit)), units.si_unit(unit)
+
+
+def _noise(a) -> dict:
+    return {q: parse_value(v, f"--noise {q}") for q, v in pairs(a.noise, "noise").items()}
+
+
+def _bounds(a, free) -> dict:
+    out = {}
+    for name, text in pairs(a.bound, "bound").items():
+        if name not in free:
+            raise InputError(f"--bound {name}: not a free parameter ({', '.join(free)})")
+        lo, colon, hi = text.partition(":")
+        try:
+            out[name] = (float(lo), float(hi))
+        except ValueError:
+            raise InputError(f"--bound {name}={text}: write NAME=LO:HI in SI, e.g. feedback_spring.Kf=1000:5000") from None
+        if not colon or not out[name][0] < out[name][1]:
+            raise InputError(f"--bound {name}={text}: need LO < HI")
+    return out
+
+
+def build_experiments(a, system, drive, const) -> tuple[list, bool]:
+    """The experiments of the files, and whether every noise level was given."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from ..experiments import OUTPUT_OF, FrequencyDomain, StaticCurveExperiment, TimeDomain
+    from ..readers import read_frequency_response, read_static_curve, read_time_history
+
+    noise = _noise(a)
+    kw = {"units": pairs(a.unit, "unit", last=True), "columns": pairs(a.column, "column")}
+    experiments, known = [], True
+    for path in a.data:
+        if a.kind == "step":
+            quantity_of = {v: k for k, v in OUTPUT_OF.items()}
+            for h in read_time_history(path, **kw):
+                e = TimeDomain.from_history(system, h, noise={q: v for q, (v, _) in noise.items()})
+                known &= all(quantity_of[k] in noise for k in e.measured)
+                experiments.append(e)
+        elif a.kind in ("sweep", "bode"):
+            output = a.output or ("x_p" if "x_p" in system.output_units and a.system == "closed-loop" else "x_v")
+            if output not in system.output_units:
+                raise InputError(f"--output {output!r}: the system's outputs are {', '.join(system.output_units)}")
+            mag = noise.get("magnitude", (0.01, "1"))[0]
+            ph = noise.get("phase", (np.deg2rad(0.5), "rad"))[0]
+            known &= "magnitude" in noise and "phase" in noise
+            for d in read_frequency_response(path, **kw):
+                if a.kind == "sweep" and d.amplitude is None:
+                    raise InputError(f"{path} [{d.label}]: --kind sweep needs an amplitude column (the input amplitude of "
+                                     "each sweep); use --kind bode to compare with the linearised model")
+                experiments.append(FrequencyDomain(
+                    system, drive, output, jnp.asarray(d.freq_Hz), jnp.asarray(d.complex), jnp.asarray(mag), jnp.asarray(ph),
+                    {drive: jnp.asarray(0.0), **{k: jnp.asarray(v) for k, v in const.items()}},
+                    mode="sine" if a.kind == "sweep" else "linear", amplitude=d.amplitude, relative=d.relative,
+                    name=f"{Path(path).name} [{d.label}]"))
+        else:
+            x, colon, y = a.curve.partition(":")
+            if not colon:
+                raise InputError(f"--curve {a.curve!r}: write X:Y, e.g. current:flow")
+            if x != drive:
+                raise InputError(f"--curve {a.curve}: the curve's x must be the drive ({drive}); set --drive")
+            if y not in OUTPUT_OF or OUTPUT_OF[y] not in system.output_units:
+                raise InputError(f"--curve {a.curve}: the system has no output for {y!r}")
+            for c in read_static_curve(path, x=x, y=y, **kw):
+                from ..experiments import noise_from_differences
+
+                known &= y in noise
+                sigma = noise[y][0] if y in noise else noise_from_differences(c.y)
+                experiments.append(StaticCurveExperiment(system, drive, OUTPUT_OF[y], jnp.asarray(c.x), jnp.asarray(c.y),
+                                                         jnp.asarray(sigma), name=f"{Path(path).name} [{c.label}]"))
+    return experiments, known
+
+
+def run_fit(a) -> int:
+    from jaxsv.io import check_writable
+
+    from ..fit import FitError, fit
+    from ..plots import plot_fit
+    from ..readers import BenchDataError
+
+    free = [n.strip() for n in a.free.split(",") if n.strip()]
+    if not free:
+        raise InputError("--free: name at least one parameter")
+    params = load_faulted(a)
+    system, drive, _, const = build_system(a)
+    if a.kind == "step" and const:
+        raise InputError("--kind step with --ports loaded is not supported: the load pressure must be a recorded column")
+    a.out.mkdir(parents=True, exist_ok=True)
+    paths = [check_writable(a.out / n, a.overwrite) for n in OUT_FILES]  # before any work, and before any file is written
+    try:
+        experiments, known = build_experiments(a, system, drive, const)
+    except BenchDataError as e:
+        raise InputError(str(e)) from None
+    n_points = sum(e.size for e in experiments)
+    print(f"fitting {', '.join(free)} to {len(experiments)} experiment(s), {n_points} residuals ({a.kind})", file=sys.stderr)
+    try:
+        res = fit(params, experiments, free, bounds=_bounds(a, free), method=a.method, starts=a.starts, robust=a.robust,
+                  max_iterations=a.max_iterations, noise_known=known and a.robust is None, progress=not a.quiet)
+    except FitError as e:
+        print(f"jaxsv: error: {e}", file=sys.stderr)
+        return EXIT_FAILED
+    sources = ", ".join(a.data)
+    res.save(paths[0], description=f"fitted to {sources} by jaxsv fit ({a.kind}, {a.method})", overwrite=a.overwrite)
+    report = res.report()
+    paths[1].write_text(f"jaxsv fit {' '.join(a.data)} --kind {a.kind} --params {a.params}\n\n{report}\n")
+    res.save_json(paths[2], overwrite=a.overwrite)
+    plot_fit(res, experiments, paths[3], overwrite=a.overwrite)
+    print(report)
+    print(f"wrote {', '.join(str(p) for p in paths)}")
+    if not res.converged:
+        print(f"jaxsv: error: the fit did not converge ({res.message}); see {paths[1]}", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
