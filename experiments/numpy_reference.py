@@ -116,6 +116,11 @@ class TwoStageReference:
         return np.array([s[n] for n in self.names])
 
     def __call__(self, t, x):
+        return self.evaluate(t, x)[0]
+
+    def evaluate(self, t, x):
+        """``(dx/dt, outputs)`` at state ``x``: the derivatives (as :meth:`__call__`) and the port
+        flows ``Q_A``, ``Q_B`` and the load flow ``Q_L = (Q_A + Q_B) / 2`` [m^3/s]."""
         v, Ps, Pr, rho, nu = self.v, self.Ps, self.Pr, self.rho, self.nu
         mu = rho * nu
         s = dict(zip(self.names, x))
@@ -202,7 +207,7 @@ class TwoStageReference:
         elif self.ports == "blocked":
             Vp = v["ports.V_port"]
             d["P_A"], d["P_B"] = beta(PA) / Vp * QA, -beta(PB) / Vp * QB
-        return np.array([d[n] for n in self.names])
+        return np.array([d[n] for n in self.names]), {"Q_A": QA, "Q_B": QB, "Q_L": 0.5 * (QA + QB)}
 
     def scaled(self):
         """(f, z0, scale) for integrating the scaled state z = x / scale, as jaxsv does."""
