@@ -137,12 +137,21 @@ class ScipyModel:
         self.measured, self.noise, self.method, self.rtol = measured, noise, method, rtol
         self.simulations = 0
 
-    def outputs(self, theta, method=None, rtol=None):
-        method, rtol = method or self.method, rtol or self.rtol
+    def values_at(self, theta) -> dict:
+        """Flat parameter values with the free ones at ``theta``."""
         v = dict(self.values)
         v.update(zip(self.fp.names, (float(x) for x in theta)))
-        ref = TwoStageReference(v, loop="open", drive="current", signal=lambda t: I_STEP if t >= T_STEP else 0.0)
+        return v
+
+    def initial_state(self, ref, f, z):
+        """Scaled start state: the reference's rest state."""
+        return z
+
+    def outputs(self, theta, method=None, rtol=None):
+        method, rtol = method or self.method, rtol or self.rtol
+        ref = TwoStageReference(self.values_at(theta), loop="open", drive="current", signal=lambda t: I_STEP if t >= T_STEP else 0.0)
         f, z, scale = ref.scaled()
+        z = self.initial_state(ref, f, z)
         ts, t_end = self.ts, float(self.ts[-1])
         xs = []
         for a, b in ((float(ts[0]), T_STEP), (T_STEP, t_end)):  # split at the step

@@ -15,6 +15,9 @@ the bench valve's true parameter file is written beside them, so a fit can be ch
   phase in deg (noise 0.5 deg): seed 001's swept-sine test on the open-loop valve.
 * ``flow.csv``: the no-load flow curve (ARP 490), current -8 ... 8 mA in 33 points, flow in
   L/min (noise 0.05 L/min).
+* ``step_in_service.csv``: the same step test of the same valve later in service, with a
+  fault (:data:`SERVICE_FAULT`) and at another oil temperature (:data:`SERVICE_TEMPERATURE_K`):
+  what ``jaxsv diagnose`` is for.
 * ``truth.toml``: the bench valve's parameters (what the fits should find).
 """
 
@@ -25,7 +28,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from jaxsv import OpenLoop, TwoStageValve, load_params, simulate, units
+from jaxsv import OpenLoop, TwoStageValve, apply_fault, load_params, simulate, units
 from jaxsv import parameters as P
 from jaxsv.io import check_writable
 from jaxsv.params import save_params
@@ -44,7 +47,11 @@ BENCH_DEVIATIONS = {
 }
 """Bench valve = ``moog31`` with these parameters multiplied by these factors."""
 
-EXAMPLE_FILES = ("step.csv", "sweeps.csv", "flow.csv", "truth.toml")
+EXAMPLE_FILES = ("step.csv", "sweeps.csv", "flow.csv", "step_in_service.csv", "truth.toml")
+
+SERVICE_FAULT = ("nozzle_clog_left", 0.2)
+"""The fault of ``step_in_service.csv``: nozzle 1 with 20 % of its diameter clogged."""
+SERVICE_TEMPERATURE_K = 273.15 + 55.0
 
 STEP_NOISE = {"x_v": 0.3e-6, "Q_L": units.to_si(0.05, "L/min")}
 SWEEP_NOISE_MAG, SWEEP_NOISE_PHASE_DEG = 0.01, 0.5
@@ -107,5 +114,8 @@ def write_example_data(folder, *, seed: int = 0, overwrite: bool = False) -> lis
     write_bench_csv(paths[1], _sweeps(p, rng), comment=head + "\nstepped-sine spool position / current at 1, 2, 4 mA",
                     overwrite=overwrite)
     write_bench_csv(paths[2], _flow(p, rng), comment=head + "\nno-load flow curve", overwrite=overwrite)
-    save_params(p, paths[3], description=f"the example's bench valve: {truth}", overwrite=overwrite)
+    later = apply_fault(P.replace(p, "supply.temperature", SERVICE_TEMPERATURE_K), *SERVICE_FAULT)
+    write_bench_csv(paths[3], _step(later, rng), comment=head + "\nthe same step test later in service, oil at 55 C",
+                    overwrite=overwrite)
+    save_params(p, paths[4], description=f"the example's bench valve: {truth}", overwrite=overwrite)
     return paths

@@ -64,6 +64,11 @@ class TimeDomain(eqx.Module):
         noise: output name -> the standard deviation of the measurement noise (SI).
         start: ``"steady"`` (the operating point of the inputs at ``times[0]``, as a bench run
             starting from rest at its initial command) or ``"rest"`` (the system's rest state).
+            Prefer ``"steady"``: from ``"rest"`` the pilot pressures build up in microseconds, and
+            the forward sensitivities of that transient by the explicit default solver are not
+            error-controlled (measured, moog31 4 mA step: d x_v / d nozzle clog off by 1e6
+            during the transient and by 2x after it; from ``"steady"`` within 1e-5 of central
+            differences at the fit tolerance).
         settings: solver settings (default :func:`fit_settings`).
         name: label in reports.
     """

@@ -86,13 +86,19 @@ class _Objective(eqx.Module):
 
 
 @eqx.filter_jit
-def _residuals(obj, z):
-    return jax.vmap(obj)(z)
+def _residuals(obj, z, aux=None):
+    """``obj`` at every row of ``z`` (and of ``aux``, a per-row pytree passed as its second argument)."""
+    if aux is None:
+        return jax.vmap(obj)(z)
+    return jax.vmap(obj)(z, aux)
 
 
 @eqx.filter_jit
-def _residuals_and_jacobian(obj, z):
-    return jax.vmap(lambda zz: (obj(zz), jax.jacfwd(obj)(zz)))(z)
+def _residuals_and_jacobian(obj, z, aux=None):
+    """Residuals and their forward-mode Jacobian in ``z`` at every row."""
+    if aux is None:
+        return jax.vmap(lambda zz: (obj(zz), jax.jacfwd(obj)(zz)))(z)
+    return jax.vmap(lambda zz, a: (obj(zz, a), jax.jacfwd(obj)(zz, a)))(z, aux)
 
 
 @dataclasses.dataclass
@@ -370,19 +376,20 @@ class Minimised(NamedTuple):
     history: list
 
 
-def minimise(obj, Z, R, J, *, method: str = "lm", mask=None, max_iterations: int = 50, ftol: float = 1e-10,
+def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int = 50, ftol: float = 1e-10,
              xtol: float = 1e-8, gtol: float = 1e-8, learning_rate: float = 0.05, progress=None) -> Minimised:
     """Least squares ``0.5 |obj(z)|^2`` from every row of ``Z`` at once (residuals ``R`` and
     Jacobians ``J`` given at ``Z``; one vmapped evaluation per iteration for all rows).
 
-    ``mask`` (same shape as ``Z``, 0/1) freezes the coordinates marked 0 in each row (the
-    objective should then not depend on them, e.g. ``obj(z * mask)``): rows may be different
-    hypotheses of one model. Levenberg-Marquardt with Nielsen's damping update and Marquardt's
-    diagonal scaling, Gauss-Newton with step halving, or optax's Adam / L-BFGS.
+    With ``aux`` (a pytree whose leaves have one row per row of ``Z``) the objective is
+    ``obj(z, aux_row)``: the rows may then be different problems of one model, e.g. one fault
+    hypothesis each. Levenberg-Marquardt with Nielsen's damping update and Marquardt's diagonal
+    scaling, Gauss-Newton with step halving, or optax's Adam / L-BFGS (not with ``aux``).
     """
     Zc = np.asarray(Z, dtype=float)
     S, p = Zc.shape
-    free = np.ones((S, p)) if mask is None else np.asarray(mask, dtype=float)
+    if aux is not None and method not in ("lm", "gn"):
+        raise ValueError("per-row problems (aux) are solved by 'lm' or 'gn' only")
     ok0 = np.all(np.isfinite(R), axis=1) & np.all(np.isfinite(J), axis=(1, 2))
     cost = np.where(ok0, 0.5 * np.sum(R**2, axis=1), np.inf)
     lam = np.full(S, 1e-3)
@@ -399,22 +406,24 @@ def minimise(obj, Z, R, J, *, method: str = "lm", mask=None, max_iterations: int
         opt_state = jax.vmap(opt.init)(jnp.asarray(Zc))
     it = 0
     for it in range(1, max_iterations + 1):
-        g = np.einsum("snp,sn->sp", J, R) * free
+        Jf = np.where(done[:, None, None], 0.0, J)  # a stopped row (or one that never started) takes no step
+        g = np.einsum("snp,sn->sp", Jf, np.where(done[:, None], 0.0, R))
         if method in ("lm", "gn"):
-            H = np.einsum("snp,snq->spq", J, J)
+            H = np.einsum("snp,snq->spq", Jf, Jf)
             diag = np.diagonal(H, axis1=1, axis2=2)
             d = np.maximum(diag, 1e-12 * np.max(diag, axis=1, keepdims=True))
-            damp = (lam if method == "lm" else np.zeros(S))[:, None] * d + (1.0 - free)
+            d = np.where(d > 0, d, 1.0)  # a coordinate without effect: its step is 0 (its gradient is)
+            damp = (lam if method == "lm" else np.zeros(S))[:, None] * d + np.where(diag > 0, 0.0, 1.0)
             A = H + damp[:, :, None] * np.eye(p)[None]
-            step = -np.linalg.solve(A, g[..., None])[..., 0] * free
+            step = -np.linalg.solve(A, g[..., None])[..., 0]
         else:
             upd, opt_state = jax.vmap(lambda st, gg, zz, cc: opt.update(gg, st, zz, value=cc, grad=gg,
                                                                           value_fn=lambda z: 0.5 * jnp.sum(obj(z) ** 2))
                                       if method == "lbfgs" else opt.update(gg, st, zz))(opt_state, jnp.asarray(g), jnp.asarray(Zc), jnp.asarray(cost))
-            step = np.asarray(upd) * free
+            step = np.asarray(upd)
         step = np.where(done[:, None], 0.0, step)
         Zt = Zc + step
-        Rt = np.asarray(_residuals(obj, jnp.asarray(Zt)))
+        Rt = np.asarray(_residuals(obj, jnp.asarray(Zt), aux))
         ct = np.where(np.all(np.isfinite(Rt), axis=1), 0.5 * np.sum(Rt**2, axis=1), np.inf)
         if method in ("lm", "gn"):
             pred = -(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
@@ -430,7 +439,7 @@ def minimise(obj, Z, R, J, *, method: str = "lm", mask=None, max_iterations: int
                         break
                     step = np.where(retry[:, None], step / 2, step)
                     Zh = Zc + step
-                    Rh = np.asarray(_residuals(obj, jnp.asarray(Zh)))
+                    Rh = np.asarray(_residuals(obj, jnp.asarray(Zh), aux))
                     ch = np.where(np.all(np.isfinite(Rh), axis=1), 0.5 * np.sum(Rh**2, axis=1), np.inf)
                     better = retry & (ch < cost)
                     Zt, ct = np.where(better[:, None], Zh, Zt), np.where(better, ch, ct)
@@ -442,7 +451,7 @@ def minimise(obj, Z, R, J, *, method: str = "lm", mask=None, max_iterations: int
         Zc = np.where(accept[:, None], Zt, Zc)
         cost = np.where(accept, ct, cost)
         if accept.any():
-            Rn, Jn = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zc)))
+            Rn, Jn = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zc), aux))
             R = np.where(accept[:, None], Rn, R)
             J = np.where(accept[:, None, None], Jn, J)
         history.append(float(cost[0]))
@@ -462,7 +471,7 @@ def minimise(obj, Z, R, J, *, method: str = "lm", mask=None, max_iterations: int
         stalled = np.zeros(S, bool)
         if len(best_hist) > 5:  # five iterations that gained less than 1e-6 of the cost: the noise floor
             old_c = best_hist[-6]
-            stalled = np.isfinite(cost) & (old_c - cost <= 1e-6 * np.maximum(cost, 1e-300))
+            stalled = accept & np.isfinite(cost) & (old_c - cost <= 1e-6 * np.maximum(cost, 1e-300))  # rejected steps: damping still adapting
         for k in np.flatnonzero(~done):
             reason = ("cost change below ftol" if small_f[k] else "step below xtol" if small_x[k] else "gradient below gtol"
                       if small_g[k] else "cost stalled for 5 iterations (noise floor)" if stalled[k] else

@@ -66,19 +66,20 @@ def _static(ax, e, params, units_of):
     ax.set_title(e.name, fontsize=8)
 
 
-def plot_fit(result, experiments, path, *, title: str = "", overwrite: bool = False):
-    """Measured data against the model at ``result.params`` for each experiment of the fit."""
+def plot_fit(params, experiments, path, *, title: str = "", overwrite: bool = False):
+    """Measured data against the model at ``params`` (a fit's or a diagnosis' best explanation)
+    for each experiment."""
     p = check_writable(path, overwrite)
     n = max(_panels(e) for e in experiments)
     fig, axes = plt.subplots(len(experiments), n, figsize=(4.2 * n + 0.6, 2.7 * len(experiments) + 0.6), squeeze=False)
     for row, e in zip(axes, experiments):
         units_of = {**dict(e.system.output_units), **dict(e.system.input_units)}
         if isinstance(e, TimeDomain):
-            _time(row, e, result.params, units_of)
+            _time(row, e, params, units_of)
         elif isinstance(e, FrequencyDomain):
-            _frequency(row, e, result.params)
+            _frequency(row, e, params)
         elif isinstance(e, StaticCurveExperiment):
-            _static(row[0], e, result.params, units_of)
+            _static(row[0], e, params, units_of)
         else:
             raise TypeError(f"cannot plot a {type(e).__name__}")
         for ax in row[_panels(e):]:
@@ -87,7 +88,8 @@ def plot_fit(result, experiments, path, *, title: str = "", overwrite: bool = Fa
             ax.grid(alpha=0.3, which="both")
             ax.tick_params(labelsize=7)
         row[0].legend(fontsize=7)
-    fig.suptitle(title or f"fit ({result.method}): chi2/dof = {result.chi2 / max(result.dof, 1):.3g}", fontsize=10)
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(p, dpi=110)
     plt.close(fig)

@@ -1,0 +1,138 @@
+"""Fault estimation and isolation: the right fault ranks first with its true magnitude in the
+interval (off the envelope grid), healthy data anywhere in the envelope give 'no fault', the
+estimates are unbiased over noise draws, and a fault below the test's detectability limit is
+reported as not seen, never guessed. Also detectability maps and test design."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxsv
+from identification import TimeDomain, fit_settings
+from identification.detectability import design_test, detectability, detectability_map
+from identification.diagnosis import diagnose, estimate_fault
+from jaxsv.analysis import operating_point
+from jaxsv.signals import Step
+
+FAULTS = ["nozzle_clog_left", "nozzle_clog_right", "orifice_clog_left", "feedback_spring_loss", "feedback_spring_deformed",
+          "torque_motor_gain_loss", "spool_edge_wear", "armature_spring_broken"]
+ENVELOPE = {"supply.temperature": (273.15 + 10, 273.15 + 80), "supply.pressure": (18e6, 22e6)}
+TS = jnp.linspace(0.0, 0.02, 201)
+NOISE = {"x_v": 0.3e-6, "Q_L": 2e-7}
+
+
+@pytest.fixture(scope="module")
+def valve():
+    return jaxsv.OpenLoop(jaxsv.TwoStageValve(drive="current"))
+
+
+def bench_run(valve, params, seed, amplitude=4e-3):
+    """Synthetic bench data: a current step, spool position and load flow with sensor noise."""
+    sig = Step(amplitude, start=1e-3)
+    x0 = operating_point(valve, params, {"current": 0.0}).x  # a bench run starts from steady state
+    r = jaxsv.simulate(valve, params, sig, TS, x0=x0, settings=fit_settings())
+    rng = np.random.default_rng(seed)
+    meas = {k: r[k] + s * rng.standard_normal(TS.size) for k, s in NOISE.items()}
+    return TimeDomain(valve, {"current": sig}, TS, meas, dict(NOISE))
+
+
+def at_conditions(p, temperature_C, pressure_MPa):
+    p = jaxsv.parameters.replace(p, "supply.temperature", 273.15 + temperature_C)
+    return jaxsv.parameters.replace(p, "supply.pressure", pressure_MPa * 1e6)
+
+
+@pytest.mark.parametrize("fault, magnitude, conditions", [
+    ("nozzle_clog_left", 0.15, (57.0, 19.3)),
+    ("nozzle_clog_left", 0.3, (23.0, 21.1)),
+    ("feedback_spring_loss", 0.25, (71.0, 20.2)),
+    ("torque_motor_gain_loss", 0.12, (35.0, 18.6)),
+])
+def test_the_right_fault_ranks_first_with_its_magnitude_in_the_interval(moog31, valve, fault, magnitude, conditions):
+    truth = jaxsv.apply_fault(at_conditions(moog31, *conditions), fault, magnitude)
+    d = diagnose(valve, moog31, [bench_run(valve, truth, seed=1)], faults=FAULTS, nuisance=ENVELOPE)
+    assert d.best.name == fault, d.report()
+    est = d.best.estimates[0]
+    assert est.ci95[0] <= magnitude <= est.ci95[1], est.text()
+    assert d.best.posterior > 0.9 and d.get("no fault").posterior < 1e-6
+
+
+@pytest.mark.parametrize("conditions", [(15.0, 18.4), (62.0, 21.5)])
+def test_healthy_data_inside_the_envelope_give_no_fault(moog31, valve, conditions):
+    d = diagnose(valve, moog31, [bench_run(valve, at_conditions(moog31, *conditions), seed=2)], faults=FAULTS, nuisance=ENVELOPE)
+    assert not d.fault_found, d.report()
+    assert d.conclusion().startswith("no fault")
+
+
+def test_without_the_envelope_normal_variation_would_be_read_as_a_fault(moog31, valve):
+    d = diagnose(valve, moog31, [bench_run(valve, at_conditions(moog31, 75.0, 18.3), seed=2)], faults=FAULTS)
+    assert d.fault_found  # why 'no fault' must be judged against the envelope
+
+
+def test_estimates_are_unbiased_within_their_intervals(moog31, valve):
+    truth = jaxsv.apply_fault(moog31, "nozzle_clog_left", 0.03)
+    z, inside = [], []
+    for seed in range(8):
+        h = estimate_fault(valve, moog31, [bench_run(valve, truth, seed=10 + seed)], "nozzle_clog_left")
+        e = h.estimates[0]
+        assert h.converged, h.message
+        z.append((e.magnitude - 0.03) / e.std_error)
+        inside.append(e.ci95[0] <= 0.03 <= e.ci95[1])
+    assert np.mean(inside) >= 0.75
+    assert abs(np.mean(z)) < 3.0 / np.sqrt(len(z)) + 0.3
+    assert 0.4 < np.std(z) < 1.8
+
+
+def test_a_fault_below_the_detectability_limit_is_not_guessed(moog31, valve):
+    base = bench_run(valve, moog31, seed=0)
+    det = detectability(moog31, [base], faults=FAULTS + ["actuator_internal_leakage"], nuisance=ENVELOPE)
+    k = det.faults.index("nozzle_clog_left")
+    assert det.detectable[k] and 0 < det.detectable_magnitude[k] < 0.05
+    assert not det.detectable[det.faults.index("actuator_internal_leakage")]  # no actuator on the open-loop valve
+    assert "undetectable" in det.text()
+    small = 0.15 * det.detectable_magnitude[k]
+    d = diagnose(valve, moog31, [bench_run(valve, jaxsv.apply_fault(moog31, "nozzle_clog_left", small), seed=4)],
+                 faults=FAULTS, nuisance=ENVELOPE)
+    assert not d.fault_found, d.report()
+    big = 3.0 * det.detectable_magnitude[k]
+    d = diagnose(valve, moog31, [bench_run(valve, jaxsv.apply_fault(moog31, "nozzle_clog_left", big), seed=4)],
+                 faults=FAULTS, nuisance=ENVELOPE)
+    assert d.best.name == "nozzle_clog_left", d.report()
+
+
+def test_fmea_priors_make_a_posterior(moog31, valve):
+    data = [bench_run(valve, jaxsv.apply_fault(moog31, "feedback_spring_loss", 0.3), seed=5)]
+    d = diagnose(valve, moog31, data, faults=FAULTS, priors="fmea", exposure_hours=1000.0)
+    assert d.best.name == "feedback_spring_loss" and d.priors == "fmea"
+    assert sum(h.posterior for h in d.hypotheses) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="exposure_hours"):
+        diagnose(valve, moog31, data, faults=FAULTS, priors="fmea", exposure_hours=1e9)
+
+
+def test_detectability_map_over_the_envelope(moog31, valve):
+    base = bench_run(valve, moog31, seed=0)
+    m = detectability_map(moog31, [base], {"supply.temperature": [283.15, 323.15, 353.15], "supply.pressure": [18e6, 22e6]},
+                          faults=FAULTS[:3])
+    assert m.detectable_magnitude.shape == (3, 2, 3)
+    assert np.all(np.isfinite(m.detectable_magnitude)) and np.all(m.detectable_magnitude > 0)
+    single = detectability(moog31, [base], faults=FAULTS[:3])
+    i = 1  # 323.15 K = 50 C ... moog31 runs at 40 C: the map varies with temperature
+    assert not np.allclose(m.detectable_magnitude[0, 0], m.detectable_magnitude[2, 0])
+    assert m.worst().shape == (3,) and np.all(m.worst() >= m.detectable_magnitude[i, 0])
+    assert single.isolability.shape == (3, 3) and np.allclose(np.diag(single.isolability), 0.0)
+
+
+def test_test_design_picks_the_test_that_beats_the_default(moog31, valve):
+    def step(amplitude):
+        return [bench_run(valve, moog31, seed=0, amplitude=amplitude)]
+
+    cands = {f"step {a * 1e3:g} mA": step(a) for a in (0.5e-3, 4e-3, 8e-3)}
+    t = design_test(moog31, "feedback_spring_loss", cands)
+    default = list(t.labels).index("step 4 mA")
+    assert t.best != "step 4 mA" and t.std_error[0] < t.std_error[default]
+    assert "predicted 95 % half-interval" in t.text()
+    # the predicted gain is real: the chosen test's interval is narrower on actual data
+    truth = jaxsv.apply_fault(moog31, "feedback_spring_loss", 0.05)
+    amp = {"step 0.5 mA": 0.5e-3, "step 8 mA": 8e-3}[t.best]
+    e_best = estimate_fault(valve, moog31, [bench_run(valve, truth, seed=7, amplitude=amp)], "feedback_spring_loss").estimates[0]
+    e_def = estimate_fault(valve, moog31, [bench_run(valve, truth, seed=7)], "feedback_spring_loss").estimates[0]
+    assert e_best.std_error < e_def.std_error
