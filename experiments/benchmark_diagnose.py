@@ -63,7 +63,7 @@ class FaultModel(ScipyModel):
         self.nominal, self.fault = nominal, fault
 
     def values_at(self, theta) -> dict:
-        return flat_values(jaxsv.apply_fault(self.nominal, self.fault, float(theta[0])))
+        return flat_values(jaxsv.faults.get_fault(self.nominal, self.fault).apply(self.nominal, float(theta[0])))  # the search range reaches below 0
 
     def initial_state(self, ref, f, z):
         return fsolve(lambda y: f(0.0, y), z, xtol=1e-12)

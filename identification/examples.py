@@ -30,6 +30,7 @@ import numpy as np
 
 from jaxsv import OpenLoop, TwoStageValve, apply_fault, load_params, simulate, units
 from jaxsv import parameters as P
+from jaxsv.analysis import operating_point
 from jaxsv.io import check_writable
 from jaxsv.params import save_params
 from jaxsv.signals import Sampled
@@ -69,7 +70,9 @@ def bench_valve():
 def _step(p, rng):
     t = np.arange(201) * 1e-4  # 10 kHz, 20 ms
     i = np.where(t >= 1e-3 - 1e-12, 4e-3, 0.0)
-    r = simulate(OpenLoop(TwoStageValve(drive="current")), p, {"current": Sampled(t, i)}, jnp.asarray(t))
+    valve = OpenLoop(TwoStageValve(drive="current"))
+    x0 = operating_point(valve, p, {"current": 0.0}).x  # a bench run starts from steady state
+    r = simulate(valve, p, {"current": Sampled(t, i)}, jnp.asarray(t), x0=x0)
     xv = np.asarray(r["x_v"]) + STEP_NOISE["x_v"] * rng.standard_normal(t.size)
     q = np.asarray(r["Q_L"]) + STEP_NOISE["Q_L"] * rng.standard_normal(t.size)
     return {"time (ms)": t * 1e3, "current (mA)": i * 1e3, "spool position (um)": xv * 1e6,

@@ -15,7 +15,7 @@ from jaxsv.plotting import LABELS  # noqa: E402
 
 from .experiments import FrequencyDomain, StaticCurveExperiment, TimeDomain  # noqa: E402
 
-__all__ = ["plot_fit"]
+__all__ = ["plot_fit", "plot_detectability_map"]
 
 
 def _panels(e) -> int:
@@ -91,6 +91,38 @@ def plot_fit(params, experiments, path, *, title: str = "", overwrite: bool = Fa
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def plot_detectability_map(dmap, path, *, title: str = "", overwrite: bool = False):
+    """One panel per fault: the smallest detectable magnitude over a two-axis operating grid,
+    as a fraction of the fault's range (log colour scale; white: undetectable)."""
+    from matplotlib.colors import LogNorm
+
+    p = check_writable(path, overwrite)
+    (ax_x, vx), (ax_y, vy) = list(dmap.axes.items())
+    k = len(dmap.faults)
+    cols = min(4, k)
+    rows = -(-k // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.8 * rows + 0.6), squeeze=False)
+    frac = dmap.detectable_magnitude / dmap.ranges
+    finite = frac[np.isfinite(frac) & (frac > 0)]
+    norm = LogNorm(vmin=max(finite.min(), 1e-6), vmax=max(finite.max(), 1.0)) if finite.size else None
+    for i, ax in enumerate(axes.ravel()):
+        if i >= k:
+            ax.axis("off")
+            continue
+        z = np.where(frac[..., i] <= 1.0, frac[..., i], np.nan).T
+        im = ax.pcolormesh(vx, vy, z, norm=norm, cmap="viridis", shading="nearest")
+        ax.set_title(dmap.faults[i], fontsize=8)
+        ax.set_xlabel(ax_x, fontsize=7)
+        ax.set_ylabel(ax_y, fontsize=7)
+        ax.tick_params(labelsize=6)
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, label="detectable magnitude / range")
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.savefig(p, dpi=110)
     plt.close(fig)
     return p

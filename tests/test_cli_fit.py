@@ -94,8 +94,8 @@ def test_diagnose_finds_the_in_service_fault(bench, tmp_path, capsys):
 
     out = tmp_path / "diag"
     rc = run("diagnose", bench / "step_in_service.csv", "--params", bench / "truth.toml", "--noise", "spool_position=0.3um",
-             "--noise", "flow=0.05L/min", "--faults", "nozzle_clog_left,nozzle_clog_right,orifice_clog_left,feedback_spring_loss,"
-             "torque_motor_gain_loss", "--nuisance", "supply.temperature=283:363", "--out", out)
+             "--noise", "flow=0.05L/min", "--faults", "nozzle_clog_left,feedback_spring_loss,torque_motor_gain_loss",
+             "--nuisance", "supply.temperature=283:363", "--out", out)
     printed = capsys.readouterr().out
     assert rc == 0, printed
     assert sorted(p.name for p in out.iterdir()) == ["best.png", "diagnosis.json", "diagnosis.txt"]
