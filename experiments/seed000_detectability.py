@@ -40,7 +40,7 @@ def main():
     design = design_test(p, "feedback_spring_loss", {f"step {a * 1e3:g} mA": step_test(valve, p, a) for a in (1e-3, 4e-3, 8e-3)},
                          nuisance=ENVELOPE)
     worst = dmap.worst()
-    rows = "\n".join(f"| `{f}` | {det.std_error[k]:.3g} | {det.detectable_magnitude[k]:.3g} | {worst[k]:.3g} | {dmap.ranges[k]:g} {det.units[k]} |"
+    rows = "\n".join(f"| `{f}` | {det.std_error[k]:.3g} | {det.detectable_magnitude[k]:.3g} | {worst[k]:.3g} | {dmap.ranges[k]:g}{'' if det.units[k] == '1' else ' ' + det.units[k]} |"
                      for k, f in enumerate(det.faults))
     alike = "; ".join(f"`{a}` ~ `{b}`" for a, b, _ in det.look_alike()) or "none"
     write_note(out / "seed000_detectability.md", "What a step test can see (detectability and isolability)", f"""
