@@ -276,8 +276,8 @@ def _nuisance_start(model, params):
 
 
 def _solve(model, idx, starts, z_nuis, *, max_iterations, progress):
-    """All hypotheses with ``d`` faults (rows of ``idx``), from each start fraction; the best
-    start per hypothesis."""
+    """All hypotheses with ``d`` faults (rows of ``idx``), from each start fraction: the batch
+    result and, per hypothesis, the row of its best start."""
     H, d = idx.shape
     rows, zs = [], []
     scale = np.asarray(model.scale)
@@ -302,7 +302,7 @@ def _solve(model, idx, starts, z_nuis, *, max_iterations, progress):
     for k, h in enumerate(rows):
         if h not in best or b.cost[k] < b.cost[best[h]]:
             best[h] = k
-    return b, [best[h] for h in range(H)], np.asarray(aux)
+    return b, [best[h] for h in range(H)]
 
 
 def _hypothesis(model, b, k, idx, n_data, params, names):
@@ -418,7 +418,7 @@ def diagnose(
         groups.append((np.array(pl, int).reshape(-1, 2), starts))
     hyps, iters = [], 0
     for idx, group_starts in groups:
-        b, best, _ = _solve(model, idx, tuple(group_starts), z_nuis, max_iterations=max_iterations, progress=progress)
+        b, best = _solve(model, idx, tuple(group_starts), z_nuis, max_iterations=max_iterations, progress=progress)
         iters += b.iterations
         for h, k in enumerate(best):
             hyps.append(_hypothesis(model, b, k, idx[h], n_data, nominal_params, [names[i] for i in idx[h]]))

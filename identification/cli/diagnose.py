@@ -51,19 +51,11 @@ def add_parser(sub) -> dict:
     d.add_argument("--criterion", choices=["bic", "aic"], default="bic", help="[bic]")
     d.add_argument("--priors", choices=["uniform", "fmea"], default="uniform", help="prior probabilities of the hypotheses [uniform]")
     d.add_argument("--exposure-hours", type=float, default=1000.0, metavar="H", help="--priors fmea: operating hours since the last check [1000]")
-    for flag in ("--output", "--curve", "--noise", "--unit", "--column"):
-        d._add_action(next(a for a in _fit_parser_actions() if flag in a.option_strings))
+    fitcli.add_data_options(d)
     d.add_argument("--top", type=int, default=8, metavar="N", help="hypotheses printed [8]")
     d.add_argument("--out", type=Path, default=Path("diagnosis"), metavar="DIR", help=f"folder for {', '.join(OUT_FILES)} [diagnosis]")
     d.add_argument("--overwrite", action="store_true", help="replace files already in --out")
     return {"diagnose": run_diagnose}
-
-
-def _fit_parser_actions():
-    """The data options of 'jaxsv fit' (same meaning here), from a throw-away parser."""
-    p = argparse.ArgumentParser(add_help=False).add_subparsers()
-    fitcli.add_parser(p)
-    return p.choices["fit"]._actions
 
 
 def _nuisance(a) -> dict:

@@ -50,15 +50,7 @@ def add_parser(sub) -> dict:
     add_params_and_faults(f)
     add_system_options(f)
     f.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI", help="bounds of a free parameter in SI (repeatable)")
-    f.add_argument("--output", default=None, metavar="NAME",
-                   help="sweep/bode: the model output the response is of (x_v, x_p, e_p, Q_L ...) [x_v open loop, x_p closed loop]")
-    f.add_argument("--curve", default="current:flow", metavar="X:Y", help="static: the curve's quantities [current:flow]")
-    f.add_argument("--noise", action="append", default=[], metavar="QUANTITY=VALUE",
-                   help="measurement noise (1 sigma) of a column, with its unit: spool_position=0.3um, flow=0.05L/min; "
-                        "for sweep/bode magnitude=1%% (of the ratio) and phase=0.5deg. Without it the noise is estimated "
-                        "and the intervals are scaled by the residual")
-    f.add_argument("--unit", action="append", default=[], metavar="COLUMN=UNIT", help="override or supply a column's unit")
-    f.add_argument("--column", action="append", default=[], metavar="QUANTITY=COLUMN", help="say which column holds a quantity")
+    add_data_options(f)
     f.add_argument("--method", choices=["lm", "gn", "adam", "lbfgs"], default="lm", help="optimiser [lm]")
     f.add_argument("--starts", type=int, default=0, metavar="N", help="extra random starts within the bounds, vmapped [0]")
     f.add_argument("--robust", choices=["cauchy", "huber"], default=None, help="robust loss against outliers [least squares]")
@@ -67,6 +59,20 @@ def add_parser(sub) -> dict:
     f.add_argument("--overwrite", action="store_true", help="replace files already in --out")
     f.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     return {"fit": run_fit}
+
+
+def add_data_options(p) -> None:
+    """The options saying how to read the files and which noise they carry (shared with
+    ``jaxsv diagnose``)."""
+    p.add_argument("--output", default=None, metavar="NAME",
+                   help="sweep/bode: the model output the response is of (x_v, x_p, e_p, Q_L ...) [x_v open loop, x_p closed loop]")
+    p.add_argument("--curve", default="current:flow", metavar="X:Y", help="static: the curve's quantities [current:flow]")
+    p.add_argument("--noise", action="append", default=[], metavar="QUANTITY=VALUE",
+                   help="measurement noise (1 sigma) of a column, with its unit: spool_position=0.3um, flow=0.05L/min; "
+                        "for sweep/bode magnitude=1%% (of the ratio) and phase=0.5deg. Without it the noise is estimated "
+                        "and the intervals are scaled by the residual")
+    p.add_argument("--unit", action="append", default=[], metavar="COLUMN=UNIT", help="override or supply a column's unit")
+    p.add_argument("--column", action="append", default=[], metavar="QUANTITY=COLUMN", help="say which column holds a quantity")
 
 
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
