@@ -19,10 +19,11 @@ Both sides minimise the same function of the same coordinates from the same star
 parameters' physical bounds, :mod:`identification.free`; scipy gets a NumPy copy of the map).
 
 * jaxsv: :func:`identification.fit` (Levenberg-Marquardt, Jacobians by forward-mode autodiff
-  through the diffrax solve, at its fit tolerance rtol 1e-8). Timed once after compilation, from
-  the same start; the first call (compilation included) is shown too.
-* scipy: ``least_squares(method="trf", jac="2-point", x_scale="jac")`` on the independent NumPy
-  model (experiments/numpy_reference.py), integrated by ``solve_ivp`` in two segments split at
+  through the diffrax solve, at its fit tolerance rtol 1e-8), with scipy's default stop
+  tolerances (ftol = xtol = gtol = 1e-8; jaxsv's own default ftol is 1e-10). Timed once after
+  compilation, from the same start; the first call (compilation included) is shown too.
+* scipy: ``least_squares(method="trf", jac="2-point", x_scale="jac")`` (default stop tests) on
+  the independent NumPy model (experiments/numpy_reference.py), integrated by ``solve_ivp`` in two segments split at
   the step (jaxsv hands the step time to its step-size controller) with ``t_eval`` at the
   samples. Two configurations, both shown:
 
@@ -67,8 +68,10 @@ about 16 residual evaluations (15-19; 7 once) where scipy's costs 5 simulations,
 is only 17-33x faster, and the fit follows it. Per solver step the Jacobian costs 75-130 us
 against 5 us for the plain step, while the right-hand side's own JVP in 5 directions costs 2.6
 us against 0.6 us: the time goes into diffrax's step machinery under forward mode on XLA:CPU
-(many small kernels, shared/JAX_NOTES.md sec. 6), not into the model. (A forward-sensitivity
-solve of the 36 augmented states, prototyped outside the tree, was no faster: 17 plain solves.)
+(many small kernels, shared/JAX_NOTES.md sec. 6), not into the model. (The variational
+equations, ``SolverSettings(adjoint="sensitivity")``, integrate the 5 sensitivity columns beside
+the state on its own steps without diffrax's forward-mode machinery: no faster here, 53 against
+42 ms per fit iteration in ``--quick``: the tangents of the right-hand side are the cost.)
 With ``--solver kvaerno5`` one simulation took 120-210 ms, no faster than scipy's LSODA, and
 the fit stopped at its first Jacobian (lineax: non-finite input).
 
@@ -109,6 +112,7 @@ SCIPY_TOLS = [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11]
 REFERENCE_RTOL = 1e-11
 BEST = ("LSODA", 1e-8, 1e-5)  # configuration b: method, rtol, diff_step
 SAME_COST, SAME_SE = 1e-5, 0.05  # "the same accuracy": relative cost, estimates in standard errors
+STOP = dict(ftol=1e-8, xtol=1e-8, gtol=1e-8)  # both sides' stop tests: scipy's defaults (jaxsv's fit defaults to ftol 1e-10)
 
 
 def theta_np(fp, z):
@@ -251,8 +255,8 @@ def main():
 
     # ---- 2. the fits -----------------------------------------------------------------------
     rows = []
-    t_first, c_first, res0 = clocked(lambda: fit(start, [experiment], free))
-    t_jax, c_jax, res = clocked(lambda: fit(start, [experiment], free))
+    t_first, c_first, res0 = clocked(lambda: fit(start, [experiment], free, **STOP))
+    t_jax, c_jax, res = clocked(lambda: fit(start, [experiment], free, **STOP))
     accepted = int(np.sum(np.diff(res.history) < 0))
     for label, t, c, r in (("jaxsv fit, first call (compiling)", t_first, c_first, res0),
                            ("jaxsv fit, after compilation", t_jax, c_jax, res)):
@@ -263,7 +267,7 @@ def main():
         del configurations["a"]
     for key, (method, tol, step) in configurations.items():
         model = ScipyModel(values, fp, ts, measured, noise, method, tol)
-        t, c, ls = clocked(lambda: least_squares(model.residuals, z0, jac="2-point", method="trf", x_scale="jac", diff_step=step))
+        t, c, ls = clocked(lambda: least_squares(model.residuals, z0, jac="2-point", method="trf", x_scale="jac", diff_step=step, **STOP))
         est = theta_np(fp, ls.x)
         scipy_fits[key] = (t, c, ls, est, model.simulations)
         label = f"{key}. scipy trf + {method} {tol:g}" + (f", step {step:g}" if step else "")

@@ -8,8 +8,9 @@ Prints, side by side:
    feedback-spring stiffness) by one vmapped solve, against a loop of the fastest scipy method
    over a random subset, scaled to the whole batch;
 3. compile times;
-4. the cost of one reverse-mode gradient of a loss with respect to every physical parameter,
-   relative to one forward solve.
+4. the cost of one gradient of a loss with respect to every physical parameter, relative to
+   one forward solve: reverse mode through the solver (two checkpoint settings) and the
+   variational equations integrated beside the state (``adjoint="sensitivity"``).
 
 "Equal accuracy": every method is measured against a tight reference (Radau, rtol 1e-10) on the
 scaled states; each scipy method runs at the loosest tolerance (of 1e-4 ... 1e-9) whose error
@@ -155,17 +156,20 @@ def main():
     fwd = jax.jit(lambda th: loss(th, jaxsv.SolverSettings()))
     t_fwd, _ = timed(lambda: fwd(theta0), repeat=3)
     t_fwd, _ = timed(lambda: fwd(theta0), repeat=3)
-    print(f"\n4. gradient of a loss with respect to all {len(names)} physical parameters (reverse mode)")
-    print(f"   {'forward solve + loss':34s} {t_fwd * 1e3:9.1f} ms")
-    grad_ratio = None
-    for ck in (None, 4096):
-        st = jaxsv.SolverSettings(checkpoints=ck)
-        g = jax.jit(jax.grad(lambda th: loss(th, st)))
+    print(f"\n4. gradient (jax.grad) of a loss with respect to all {len(names)} physical parameters")
+    print(f"   {'forward solve + loss':42s} {t_fwd * 1e3:9.1f} ms")
+    grad_ratio, g_ref = None, None
+    configurations = (("reverse mode, checkpoints=diffrax default", jaxsv.SolverSettings()),
+                      ("reverse mode, checkpoints=4096", jaxsv.SolverSettings(checkpoints=4096)),
+                      ("variational equations (adjoint=sensitivity)", jaxsv.SolverSettings(adjoint="sensitivity")))
+    for label, st in configurations:
+        g = jax.jit(jax.grad(lambda th, st=st: loss(th, st)))
         timed(lambda: g(theta0))
         t_g, gv = timed(lambda: g(theta0), repeat=3)
         assert bool(jnp.all(jnp.isfinite(gv)))
-        label = f"gradient, checkpoints={ck if ck else 'diffrax default'}"
-        print(f"   {label:34s} {t_g * 1e3:9.1f} ms   {t_g / t_fwd:5.2f}x the forward solve")
+        g_ref = gv if g_ref is None else g_ref
+        agree = float(jnp.max(jnp.abs(gv - g_ref)) / jnp.max(jnp.abs(g_ref)))
+        print(f"   {label:42s} {t_g * 1e3:9.1f} ms   {t_g / t_fwd:5.2f}x the forward solve   (differs from the first by {agree:.0e})")
         grad_ratio = t_g / t_fwd if grad_ratio is None else min(grad_ratio, t_g / t_fwd)
 
     speedup = t_loop / per_sim

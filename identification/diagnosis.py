@@ -6,9 +6,10 @@ squares problem of one shared model: the nominal parameters with *all* candidate
 applied, each at magnitude 0 except the hypothesis' own (a fault at 0 is the identity), plus
 the **nuisance parameters** of normal variation (operating conditions such as oil temperature
 and supply pressure, parameter tolerances) that every hypothesis, "no fault" included, may
-move within their envelope. The hypotheses are solved together, one vmapped Levenberg-
-Marquardt batch (:func:`identification.fit.minimise`), so a diagnosis of all single faults
-costs about one fit of a few parameters.
+move within their envelope. The hypotheses are solved together, one Levenberg-Marquardt batch
+(:func:`identification.fit.minimise`: one compiled model, each iteration evaluating only the
+hypotheses still running), so a diagnosis of all single faults costs about one fit of a few
+parameters per hypothesis, without a compilation per hypothesis.
 
 Statistics (noise levels known, as the experiments state them):
 
@@ -57,10 +58,18 @@ DEFAULT_RATE_PER_FH = 1e-7
 _EXTEND = 0.1  # one-sided faults may go this fraction of their range below 0
 
 SEPARATE = {"slide_binding": 0.01}
-"""Faults solved in a vmapped batch of their own, from this fraction of their range: Coulomb
-friction smoothed over ``spool.v_friction`` is stiff (moog31, 4 mA step, 20 ms: 0.01 s healthy,
-0.23 s at 1 N, 1.2 s at 5 N, the explicit solver fails at 20 N; Kvaerno5 is slower still), and
-in a lockstep batch its step count would be paid by every hypothesis."""
+"""Faults solved in a batch of their own, from this small fraction of their range instead of
+the usual starts: Coulomb friction smoothed over ``spool.v_friction`` is stiff (moog31, 4 mA
+step, 20 ms: 0.01 s healthy, 0.23 s at 1 N, 1.2 s at 5 N, the explicit solver fails at 20 N;
+Kvaerno5 is slower still), so every trial step far from 0 is slow or fails. If its search ends
+worse than 'no fault', it is reported at magnitude 0 (:func:`_no_worse_than_healthy`)."""
+
+_FTOL = 1e-8
+"""Relative cost change that ends a hypothesis' search (scipy least_squares' default; the fit's
+1e-10 buys digits far below the statistics: at chi2 ~ 400 a change of 4e-6, against the
+BIC differences of order 1 that rank hypotheses)."""
+
+_NO_WORSE_TOL = 0.01  # chi2 units: a fault hypothesis may end this much above 'no fault' before it falls back
 
 
 @dataclasses.dataclass(frozen=True)
@@ -277,7 +286,7 @@ def _nuisance_start(model, params):
 
 def _solve(model, idx, starts, z_nuis, *, max_iterations, progress):
     """All hypotheses with ``d`` faults (rows of ``idx``), from each start fraction: the batch
-    result and, per hypothesis, the row of its best start."""
+    result, per hypothesis the row of its best start, and the batch's fault indices per row."""
     H, d = idx.shape
     rows, zs = [], []
     scale = np.asarray(model.scale)
@@ -297,12 +306,12 @@ def _solve(model, idx, starts, z_nuis, *, max_iterations, progress):
     if Z.shape[1] == 0:  # 'no fault' without nuisance: nothing to fit
         b = Minimised(np.asarray(Z), R, J, 0.5 * np.sum(R**2, axis=1), np.ones(1, bool), [CONVERGED[0]], 0, [])
     else:
-        b = minimise(model, Z, R, J, aux=aux, max_iterations=max_iterations, progress=progress)
+        b = minimise(model, Z, R, J, aux=aux, max_iterations=max_iterations, ftol=_FTOL, progress=progress)
     best = {}
     for k, h in enumerate(rows):
         if h not in best or b.cost[k] < b.cost[best[h]]:
             best[h] = k
-    return b, [best[h] for h in range(H)]
+    return b, [best[h] for h in range(H)], aux
 
 
 def _hypothesis(model, b, k, idx, n_data, params, names):
@@ -335,6 +344,31 @@ def _hypothesis(model, b, k, idx, n_data, params, names):
     return Hypothesis(name, tuple(names), ests, nuis, chi2, prior, n_data, total + 2 * d, total + d * math.log(n_data), 0.0,
                       bool(b.done[k]) and b.messages[k] in CONVERGED, b.messages[k],
                       model.params_at(jnp.asarray(z), jnp.asarray(idx)))
+
+
+
+
+def _no_worse_than_healthy(model, b, best, aux, healthy_z, healthy_total):
+    """Every fault hypothesis contains 'no fault' (all its magnitudes 0): rows of the batch
+    ``b`` whose search ended worse than that (a stiff fault whose trial steps all failed, e.g.
+    slide binding from its start) are replaced by the nested healthy point, magnitudes 0 with
+    the healthy nuisance fit, with the Jacobian there (for the intervals) and marked not
+    converged. Evaluated in the batch's own shape, those rows only (no new compilation)."""
+    total = np.sum(b.residuals**2, axis=1)
+    worse = [k for k in best if not total[k] <= healthy_total + _NO_WORSE_TOL]
+    if not worse:
+        return b
+    Z = np.array(b.z)
+    Z[worse] = np.concatenate([np.zeros(aux.shape[1]), healthy_z])
+    rows = np.zeros(Z.shape[0], bool)
+    rows[worse] = True
+    R, J = (np.asarray(a) for a in _residuals_and_jacobian(model, jnp.asarray(Z), aux, jnp.asarray(rows)))
+    better = [k for k in worse if np.sum(R[k] ** 2) < total[k] or not np.isfinite(total[k])]
+    z, res, jac, messages, done = np.array(b.z), np.array(b.residuals), np.array(b.jacobian), list(b.messages), np.array(b.done)
+    for k in better:
+        z[k], res[k], jac[k], done[k] = Z[k], R[k], J[k], False
+        messages[k] = "no better than 'no fault' from its starts: shown at magnitude 0"
+    return Minimised(z, res, jac, 0.5 * np.sum(res**2, axis=1), done, messages, b.iterations, b.history)
 
 
 def _fmea_rates(params, names, exposure_hours) -> dict:
@@ -386,7 +420,7 @@ def diagnose(
         priors: ``None`` (uniform over hypotheses) or ``"fmea"`` (failure rates over
             ``exposure_hours``; the rest of the probability is 'no fault').
         starts: starting magnitudes of each fault as fractions of its search range (several:
-            one vmapped row each, the best kept).
+            one row of the batch each, the best kept).
         max_iterations: Levenberg-Marquardt iterations.
     """
     t0 = time.perf_counter()
@@ -416,10 +450,14 @@ def diagnose(
         pl = list(itertools.combinations(range(len(names)), 2)) if pairs is True else \
             [(names.index(get_fault(nominal_params, a).name), names.index(get_fault(nominal_params, b).name)) for a, b in pairs]
         groups.append((np.array(pl, int).reshape(-1, 2), starts))
-    hyps, iters = [], 0
+    hyps, iters, healthy = [], 0, None
     for idx, group_starts in groups:
-        b, best = _solve(model, idx, tuple(group_starts), z_nuis, max_iterations=max_iterations, progress=progress)
+        b, best, aux = _solve(model, idx, tuple(group_starts), z_nuis, max_iterations=max_iterations, progress=progress)
         iters += b.iterations
+        if healthy is None:  # the first group: 'no fault'
+            healthy = (b.z[best[0]], float(np.sum(b.residuals[best[0]] ** 2)))
+        else:
+            b = _no_worse_than_healthy(model, b, best, aux, *healthy)
         for h, k in enumerate(best):
             hyps.append(_hypothesis(model, b, k, idx[h], n_data, nominal_params, [names[i] for i in idx[h]]))
     score = np.array([getattr(h, criterion) for h in hyps])

@@ -15,7 +15,8 @@ Solvers (``method=``):
   and for very rough costs.
 
 All starts of a multi-start run (``starts=N``: random points within the bounds besides the given
-start) are one vmapped evaluation per iteration. Iterations run from Python, so progress is shown
+start) are one compiled evaluation per iteration, row by row, skipping rows that have stopped
+(or whose trial step was rejected, for the Jacobian). Iterations run from Python, so progress is shown
 and the stop criteria (cost change, step, gradient, iterations) are ours; a fit whose residuals
 cannot be evaluated at the start, or whose cost diverges, stops with :class:`FitError` saying which
 experiment and why.
@@ -30,6 +31,7 @@ the fitted parameter set (``save``), which reloads with :func:`jaxsv.load_params
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import sys
@@ -85,20 +87,48 @@ class _Objective(eqx.Module):
         return robust_transform(r, self.robust, self.robust_c)
 
 
-@eqx.filter_jit
-def _residuals(obj, z, aux=None):
-    """``obj`` at every row of ``z`` (and of ``aux``, a per-row pytree passed as its second argument)."""
-    if aux is None:
-        return jax.vmap(obj)(z)
-    return jax.vmap(obj)(z, aux)
+def _by_row(f, z, aux, rows):
+    """``f(z_row[, aux_row])`` at every row of ``z`` where ``rows`` is true, one row after another
+    (``lax.map``); other rows are skipped (``lax.cond``) and hold NaN. Rows run one at a time
+    rather than vmapped: a vmapped adaptive solve runs in lockstep until its slowest row is done,
+    paying every row for the stiffest hypothesis and for rows already converged (measured on
+    the 14-fault diagnosis: 0.39 against 0.53 s per iteration, and half the compilation time)."""
+    args = (z,) if aux is None else (z, aux)
+
+    def one(a):
+        *row, keep = a
+        jaxpr, shapes = jax.make_jaxpr(f, return_shape=True)(*row)  # one trace, used by both branches
+        leaves, tree = jax.tree_util.tree_flatten(shapes)
+
+        def run(r):
+            return jax.core.eval_jaxpr(jaxpr.jaxpr, jaxpr.consts, *jax.tree_util.tree_leaves(r))
+
+        def skip(r):
+            return [jnp.full(v.shape, jnp.nan, v.dtype) for v in leaves]
+
+        return jax.tree_util.tree_unflatten(tree, jax.lax.cond(keep, run, skip, row))
+
+    return jax.lax.map(one, (*args, rows))
+
+
+def _value_and_jacobian(obj, *a):
+    return obj(*a), jax.jacfwd(obj)(*a)
 
 
 @eqx.filter_jit
-def _residuals_and_jacobian(obj, z, aux=None):
-    """Residuals and their forward-mode Jacobian in ``z`` at every row."""
-    if aux is None:
-        return jax.vmap(lambda zz: (obj(zz), jax.jacfwd(obj)(zz)))(z)
-    return jax.vmap(lambda zz, a: (obj(zz, a), jax.jacfwd(obj)(zz, a)))(z, aux)
+def _evaluate(obj, z, aux, rows, jacobian: bool):
+    return _by_row(functools.partial(_value_and_jacobian, obj) if jacobian else obj, z, aux, rows)
+
+
+def _residuals(obj, z, aux=None, rows=None):
+    """``obj`` at the rows of ``z`` where ``rows`` is true (default all; ``aux``: a per-row
+    pytree passed as its second argument)."""
+    return _evaluate(obj, z, aux, jnp.ones(z.shape[0], bool) if rows is None else jnp.asarray(rows), False)
+
+
+def _residuals_and_jacobian(obj, z, aux=None, rows=None):
+    """Residuals and their forward-mode Jacobian in ``z`` at the rows where ``rows`` is true."""
+    return _evaluate(obj, z, aux, jnp.ones(z.shape[0], bool) if rows is None else jnp.asarray(rows), True)
 
 
 @dataclasses.dataclass
@@ -285,7 +315,7 @@ def fit(
         free: dotted names of the parameters to fit.
         bounds: name -> (low, high) (SI); default the physical range.
         method: ``"lm"``, ``"gn"``, ``"adam"`` or ``"lbfgs"``.
-        starts: extra random starts within the bounds (vmapped with the given start).
+        starts: extra random starts within the bounds (evaluated with the given start as one batch).
         robust: ``None`` (least squares), ``"cauchy"`` or ``"huber"`` with threshold ``robust_c``
             noise standard deviations.
         max_iterations, ftol, xtol, gtol: stop criteria (relative cost reduction, actual or
@@ -379,7 +409,8 @@ class Minimised(NamedTuple):
 def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int = 50, ftol: float = 1e-10,
              xtol: float = 1e-8, gtol: float = 1e-8, learning_rate: float = 0.05, progress=None) -> Minimised:
     """Least squares ``0.5 |obj(z)|^2`` from every row of ``Z`` at once (residuals ``R`` and
-    Jacobians ``J`` given at ``Z``; one vmapped evaluation per iteration for all rows).
+    Jacobians ``J`` given at ``Z``; one compiled evaluation per iteration over the rows still
+    running, see :func:`_by_row`).
 
     With ``aux`` (a pytree whose leaves have one row per row of ``Z``) the objective is
     ``obj(z, aux_row)``: the rows may then be different problems of one model, e.g. one fault
@@ -423,7 +454,7 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
             step = np.asarray(upd)
         step = np.where(done[:, None], 0.0, step)
         Zt = Zc + step
-        Rt = np.asarray(_residuals(obj, jnp.asarray(Zt), aux))
+        Rt = np.asarray(_residuals(obj, jnp.asarray(Zt), aux, jnp.asarray(~done)))
         ct = np.where(np.all(np.isfinite(Rt), axis=1), 0.5 * np.sum(Rt**2, axis=1), np.inf)
         if method in ("lm", "gn"):
             pred = -(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
@@ -439,7 +470,7 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
                         break
                     step = np.where(retry[:, None], step / 2, step)
                     Zh = Zc + step
-                    Rh = np.asarray(_residuals(obj, jnp.asarray(Zh), aux))
+                    Rh = np.asarray(_residuals(obj, jnp.asarray(Zh), aux, jnp.asarray(retry)))
                     ch = np.where(np.all(np.isfinite(Rh), axis=1), 0.5 * np.sum(Rh**2, axis=1), np.inf)
                     better = retry & (ch < cost)
                     Zt, ct = np.where(better[:, None], Zh, Zt), np.where(better, ch, ct)
@@ -451,7 +482,7 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
         Zc = np.where(accept[:, None], Zt, Zc)
         cost = np.where(accept, ct, cost)
         if accept.any():
-            Rn, Jn = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zc), aux))
+            Rn, Jn = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zc), aux, jnp.asarray(accept)))
             R = np.where(accept[:, None], Rn, R)
             J = np.where(accept[:, None, None], Jn, J)
         history.append(float(cost[0]))

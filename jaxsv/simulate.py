@@ -64,9 +64,14 @@ class SolverSettings(eqx.Module):
         pcoeff, icoeff: PID controller coefficients (the notes' "moderately hard" choice).
         dtmax: largest step [s] (``None``: unlimited).
         max_steps: cap on accepted plus rejected steps.
-        adjoint: ``"checkpoint"`` (reverse mode: ``grad``, ``jacrev``, optax), ``"forward"``
-            (forward mode: ``jacfwd``, ``jvp``, Gauss-Newton / Levenberg-Marquardt) or
-            ``"direct"`` (both, slower).
+        adjoint: how derivatives through the solve are computed:
+            ``"checkpoint"`` (reverse-mode autodiff through the solver: ``grad``, ``jacrev``,
+            optax); ``"forward"`` (forward-mode autodiff through the solver: ``jacfwd``,
+            ``jvp``); ``"sensitivity"`` (the variational equations integrated alongside the
+            state in one augmented solve, :mod:`jaxsv.variational`: ``jacfwd``, ``jvp`` and
+            ``grad``, with respect to parameters and ``x0`` only; the fastest for
+            Gauss-Newton / Levenberg-Marquardt Jacobians and, on CPU, for gradients with
+            respect to many parameters) or ``"direct"`` (both modes, slower).
         checkpoints: checkpoints of the reverse-mode adjoint; ``None`` lets diffrax choose
             (about log(max_steps) of them: little memory, some recomputation; exact either way).
     """
@@ -78,14 +83,14 @@ class SolverSettings(eqx.Module):
     icoeff: float = eqx.field(static=True, default=0.3)
     dtmax: float | None = eqx.field(static=True, default=None)
     max_steps: int = eqx.field(static=True, default=200_000)
-    adjoint: Literal["checkpoint", "forward", "direct"] = eqx.field(static=True, default="checkpoint")
+    adjoint: Literal["checkpoint", "forward", "sensitivity", "direct"] = eqx.field(static=True, default="checkpoint")
     checkpoints: int | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if self.solver is not None and self.solver not in _SOLVERS:
             raise ValueError(f"unknown solver {self.solver!r}; choose from {sorted(_SOLVERS)}")
-        if self.adjoint not in ("checkpoint", "forward", "direct"):
-            raise ValueError(f"adjoint must be 'checkpoint', 'forward' or 'direct', got {self.adjoint!r}")
+        if self.adjoint not in ("checkpoint", "forward", "sensitivity", "direct"):
+            raise ValueError(f"adjoint must be 'checkpoint', 'forward', 'sensitivity' or 'direct', got {self.adjoint!r}")
 
     def _adjoint(self):
         if self.adjoint == "forward":
@@ -164,39 +169,52 @@ def _is_traced(tree) -> bool:
     return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(tree))
 
 
-@eqx.filter_jit
-def _solve(system, params, inputs, ts, x0, jumps, settings, throw):
+def _controller(settings: SolverSettings, jumps, norm=None):
+    """The step-size controller: PI on the scaled states (``norm`` of the error, default RMS),
+    clipped at the input's jump times."""
+    extra = {} if norm is None else {"norm": norm}
+    controller = diffrax.PIDController(
+        rtol=settings.rtol, atol=settings.atol, pcoeff=settings.pcoeff, icoeff=settings.icoeff, dtmax=settings.dtmax, **extra
+    )
+    return controller if jumps is None else diffrax.ClipStepSizeController(controller, jump_ts=jumps)
+
+
+def _scaled_rhs(system, scale, t, z, inputs, params):
+    """d z / d t of the scaled state ``z = x / scale``."""
+    return system.rhs(t, z * scale, {k: s(t) for k, s in inputs.items()}, params) / scale
+
+
+def _integrate(system, params, inputs, ts, x0, jumps, settings, throw, adjoint):
+    """States at ``ts`` (unscaled), the diffrax result code, accepted+rejected and rejected steps."""
     scale = jax.lax.stop_gradient(system.state_scales(params))
     x0 = system.initial_state(params) if x0 is None else x0
-    z0 = x0 / scale
-
-    def field(t, z, args):
-        p, sig = args
-        u = {k: s(t) for k, s in sig.items()}
-        return system.rhs(t, z * scale, u, p) / scale
-
-    controller = diffrax.PIDController(
-        rtol=settings.rtol, atol=settings.atol, pcoeff=settings.pcoeff, icoeff=settings.icoeff, dtmax=settings.dtmax
-    )
-    if jumps is not None:
-        controller = diffrax.ClipStepSizeController(controller, jump_ts=jumps)
     sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
+        diffrax.ODETerm(lambda t, z, args: _scaled_rhs(system, scale, t, z, *args)),
         _SOLVERS[settings.solver](),
         t0=ts[0],
         t1=ts[-1],
         dt0=None,
-        y0=z0,
-        args=(params, inputs),
+        y0=x0 / scale,
+        args=(inputs, params),
         saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=controller,
-        adjoint=settings._adjoint(),
+        stepsize_controller=_controller(settings, jumps),
+        adjoint=adjoint,
         max_steps=settings.max_steps,
         throw=throw,
     )
-    xs = sol.ys * scale
+    return sol.ys * scale, sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
+
+
+@eqx.filter_jit
+def _solve(system, params, inputs, ts, x0, jumps, settings, throw):
+    if settings.adjoint == "sensitivity":
+        from .variational import states_with_sensitivities
+
+        xs, result, num_steps, num_rejected = states_with_sensitivities(system, params, inputs, ts, x0, jumps, settings, throw)
+    else:
+        xs, result, num_steps, num_rejected = _integrate(system, params, inputs, ts, x0, jumps, settings, throw, settings._adjoint())
     finite = jnp.all(jnp.isfinite(xs), axis=-1)
-    ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(finite)
+    ok = (result == diffrax.RESULTS.successful) & jnp.all(finite)
     t_reached = jnp.max(jnp.where(finite, ts, ts[0]))
 
     def out_at(t, x):
@@ -208,10 +226,10 @@ def _solve(system, params, inputs, ts, x0, jumps, settings, throw):
         states=xs,
         outputs=outputs,
         ok=ok,
-        num_steps=sol.stats["num_steps"],
-        num_rejected=sol.stats["num_rejected_steps"],
+        num_steps=num_steps,
+        num_rejected=num_rejected,
         t_reached=t_reached,
-        result=sol.result,
+        result=result,
         state_names=system.state_names,
         output_units=tuple(system.output_units.items()),
     )

@@ -10,7 +10,7 @@ import pytest
 import jaxsv
 from identification import TimeDomain, fit_settings
 from identification.detectability import design_test, detectability, detectability_map
-from identification.diagnosis import diagnose, estimate_fault
+from identification.diagnosis import _NO_WORSE_TOL, diagnose, estimate_fault
 from jaxsv.analysis import operating_point
 from jaxsv.signals import Step
 
@@ -63,9 +63,28 @@ def test_healthy_data_inside_the_envelope_give_no_fault(moog31, valve, condition
     assert d.conclusion().startswith("no fault")
 
 
+def test_a_search_that_ends_worse_than_no_fault_is_reported_at_magnitude_zero(moog31, valve):
+    """Each fault hypothesis contains 'no fault' (magnitude 0), so none may be reported worse
+    than it: one search is cut short far from the optimum (one iteration from 50 % of each
+    range, as a stiff fault's failing trial steps would leave it) and falls back to 0."""
+    d = diagnose(valve, moog31, [bench_run(valve, moog31, seed=2)], faults=FAULTS, nuisance=ENVELOPE, starts=(0.5, 0.6),
+                 max_iterations=1)
+    healthy = d.get("no fault")
+    assert all(h.chi2 + h.prior_chi2 <= healthy.chi2 + healthy.prior_chi2 + _NO_WORSE_TOL for h in d.hypotheses), d.report()
+    fell_back = [h for h in d.hypotheses if "shown at magnitude 0" in h.message]
+    assert fell_back, d.report()
+    for h in fell_back:
+        e = h.estimates[0]
+        assert not h.converged and abs(e.magnitude) < 1e-12 and (np.isfinite(e.std_error) or e.at_bound), e  # 0 may end its range
+
+
 def test_without_the_envelope_normal_variation_would_be_read_as_a_fault(moog31, valve):
-    d = diagnose(valve, moog31, [bench_run(valve, at_conditions(moog31, 75.0, 18.3), seed=2)], faults=FAULTS)
-    assert d.fault_found  # why 'no fault' must be judged against the envelope
+    """The envelope pinned to the nominal conditions (+-0.01 K, +-1 kPa: the same compiled
+    batch as the other tests) leaves 75 C and 18.3 MPa to be explained by a fault."""
+    t0, p0 = float(jaxsv.parameters.get(moog31, "supply.temperature")), float(jaxsv.parameters.get(moog31, "supply.pressure"))
+    pinned = {"supply.temperature": (t0 - 0.01, t0 + 0.01), "supply.pressure": (p0 - 1e3, p0 + 1e3)}
+    d = diagnose(valve, moog31, [bench_run(valve, at_conditions(moog31, 75.0, 18.3), seed=2)], faults=FAULTS, nuisance=pinned)
+    assert d.fault_found, d.report()  # why 'no fault' must be judged against the envelope
 
 
 def test_estimates_are_unbiased_within_their_intervals(moog31, valve):

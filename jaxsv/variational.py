@@ -1,0 +1,154 @@
+"""Forward sensitivities: the states and their derivatives with respect to the parameters (and
+the initial state) in one augmented solve, behind ``SolverSettings(adjoint="sensitivity")``.
+
+The variational equations of ``dz/dt = f(t, z, p)`` (Hairer, Norsett & Wanner, "Solving
+Ordinary Differential Equations I", sec. I.14)::
+
+    dS/dt = f_z S + f_p,    S(t0) = d z0 / d p
+
+are integrated alongside the scaled state by the same Runge-Kutta solver on the state's own
+step sequence (the error is controlled on ``z`` only). For an explicit method this is the
+forward-mode derivative of the discrete solution that ``adjoint="forward"`` takes by autodiff
+through diffrax (step sizes held fixed, as diffrax holds them): tests find the two equal from
+the rest state and within 1e-7 of each other from an operating point at rtol 1e-9. Here the
+tangent directions are one vectorised block of the state instead of tangents carried through
+the solver's step machinery: for a gradient with respect to all 81 parameters of the
+closed loop, 5-6 forward solves against 8-11 for reverse mode (README "Benchmark"); for a
+handful of directions it costs about what ``adjoint="forward"`` costs.
+
+It is exposed as a ``jax.custom_jvp`` of the state trajectory whose tangent is linear in the
+input tangents (``dx = S_p dp + S_x0 dx0``), so ``jvp``/``jacfwd`` and, by transposition,
+``grad``/``vjp`` all work. Only parameter leaves whose tangent is not a symbolic zero get
+columns: a Jacobian with respect to 5 of the 81 parameters integrates 5 columns (plus one per
+state when ``x0`` itself depends on the parameters, e.g. an operating point).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+from jax.custom_derivatives import SymbolicZero
+
+from .simulate import _SOLVERS, _controller, _integrate, _scaled_rhs
+
+__all__ = ["states_with_sensitivities"]
+
+
+def states_with_sensitivities(system, params, inputs, ts, x0, jumps, settings, throw):
+    """States at ``ts``, result code and step counts, as ``simulate``'s plain solve, but
+    differentiable (both modes) through the variational equations; see the module docstring."""
+    dynamic, static = eqx.partition((params, x0, inputs, ts, jumps, settings), eqx.is_array)
+    return _states(system, throw, static, dynamic)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _states(system, throw, static, dynamic):
+    params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
+    return _integrate(system, params, inputs, ts, x0, jumps, settings, throw, diffrax.RecursiveCheckpointAdjoint())
+
+
+def _is_zero(tangent_tree) -> bool:
+    leaves = jax.tree_util.tree_leaves(tangent_tree, is_leaf=lambda x: isinstance(x, SymbolicZero))
+    return all(isinstance(t, SymbolicZero) for t in leaves)
+
+
+def _states_jvp(system, throw, static, primals, tangents):
+    (dynamic,), (d_dynamic,) = primals, tangents
+    d_params, d_x0, d_inputs, d_ts, d_jumps, _ = d_dynamic  # tolerances' tangents: step sizes are not differentiated
+    if not (_is_zero(d_inputs) and _is_zero(d_ts) and _is_zero(d_jumps)):
+        raise ValueError(
+            "SolverSettings(adjoint='sensitivity') differentiates with respect to the parameters and x0 only; "
+            "the inputs or the output times carry a derivative here: use adjoint='forward' or 'checkpoint'"
+        )
+    params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
+    p_dyn, p_static = eqx.partition(params, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(p_dyn)
+    d_leaves = treedef.flatten_up_to(d_params)
+    active = [i for i, d in enumerate(d_leaves) if not isinstance(d, SymbolicZero) and jnp.issubdtype(leaves[i].dtype, jnp.inexact)]
+    with_x0 = x0 is not None and not _is_zero(d_x0)
+    if not active and not with_x0:
+        out = _states(system, throw, static, dynamic)
+        return out, jax.tree_util.tree_map(_zero_tangent, out)
+
+    xs, S_p, S_x0, result, num_steps, num_rejected = _augmented_solve(
+        system, leaves, treedef, p_static, active, with_x0, inputs, ts, x0, jumps, settings, throw
+    )
+    d_xs = jnp.zeros_like(xs)
+    if active:  # the tangent is linear in the input tangents (so reverse mode transposes it)
+        d_xs = d_xs + S_p @ jnp.concatenate([jnp.reshape(d_leaves[i], (-1,)) for i in active])
+    if with_x0:
+        d_xs = d_xs + S_x0 @ d_x0
+    aux = (result, num_steps, num_rejected)
+    return (xs, *aux), (d_xs, *jax.tree_util.tree_map(_zero_tangent, aux))
+
+
+_states.defjvp(_states_jvp, symbolic_zeros=True)
+
+
+def _zero_tangent(a):
+    a = jnp.asarray(a)
+    return jnp.zeros_like(a) if jnp.issubdtype(a.dtype, jnp.inexact) else np.zeros(a.shape, dtype=jax.dtypes.float0)
+
+
+def _augmented_solve(system, leaves, treedef, p_static, active, with_x0, inputs, ts, x0, jumps, settings, throw):
+    """Integrate ``(z, Z)``: the scaled state and its sensitivities, one column of ``Z`` per
+    element of the active parameter leaves and, with ``with_x0``, one per state. Returns the
+    states and ``S_p = dx/dp``, ``S_x0 = dx/dx0`` at ``ts`` (columns last)."""
+    shapes = [leaves[i].shape for i in active]
+    sizes = [int(np.prod(sh)) for sh in shapes]
+    offsets = np.cumsum([0] + sizes)
+
+    def rebuild(values, flat):
+        """The parameters with the active leaves taken from one flat vector (one tangent block
+        instead of a tangent per leaf: measured 1.6x faster for 81 parameters)."""
+        vals = list(values)
+        for j, i in enumerate(active):
+            vals[i] = jnp.reshape(flat[offsets[j]:offsets[j + 1]], shapes[j])
+        return eqx.combine(jax.tree_util.tree_unflatten(treedef, vals), p_static)
+
+    act0 = jnp.concatenate([jnp.reshape(leaves[i], (-1,)) for i in active]) if active else jnp.zeros((0,))
+    params = rebuild(leaves, act0)
+    scale = system.state_scales(params)
+    n = scale.shape[0]
+    k = int(offsets[-1])
+    m = k + (n if with_x0 else 0)
+    basis = jnp.eye(m, k)  # parameter-direction block of every column: zero for the x0 columns
+
+    if x0 is None:  # the rest state depends on the parameters
+        z0, Z0 = jax.vmap(
+            lambda d: jax.jvp(lambda a: system.initial_state(rebuild(leaves, a)) / scale, (act0,), (d,)), out_axes=(None, 0)
+        )(basis)
+    else:
+        z0 = x0 / scale
+        Z0 = jnp.zeros((m, n))
+        if with_x0:
+            Z0 = Z0.at[k:].set(jnp.diag(1.0 / scale))
+
+    def field(t, y, args):
+        all_leaves, act, sig = args
+        z, Z = y
+        fz, lin = jax.linearize(lambda zz, a: _scaled_rhs(system, scale, t, zz, sig, rebuild(all_leaves, a)), z, act)
+        return fz, jax.vmap(lin)(Z, basis)
+
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        _SOLVERS[settings.solver](),
+        t0=ts[0],
+        t1=ts[-1],
+        dt0=None,
+        y0=(z0, Z0),
+        args=(leaves, act0, inputs),
+        saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=_controller(settings, jumps, norm=lambda y: optx.rms_norm(y[0])),
+        max_steps=settings.max_steps,
+        throw=throw,
+    )
+    zs, Zs = sol.ys  # (T, n), (T, m, n)
+    S = jnp.swapaxes(Zs, 1, 2) * scale[:, None]  # (T, n, m): d x_i / d column c
+    return zs * scale, S[..., :k], S[..., k:], sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
