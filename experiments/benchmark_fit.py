@@ -57,21 +57,20 @@ Profile (printed): one jaxsv residual evaluation and one Jacobian (forward mode,
 jitted on their own after compilation, against one scipy simulation: the ratio of a fit is
 about (scipy simulations x their cost) / (jaxsv evaluations x theirs).
 
-Measured (this 2-core machine, shared with other work at a load average of 3-5 during every
-run, so wall times carry +-30 %; jax 0.10.2 on CPU). Full, four runs: jaxsv 2.9-4.1 s after
-compilation (24 iterations; 18-40 s on the first call), scipy b 61-70 s (215 simulations), a
-74-120 s; headline 14.8x, 17.5x, 21.7x and 23.9x, in CPU time 18.0x, 20.2x and 20.7x; 4-4.5
-minutes a run. Quick: 9.6-11.4x (CPU time 10-12x), 74-102 s a run. The 20x target is not met
-reliably. Why: one simulation is 50-110x faster in jaxsv and the iterations are comparable
-(24-30 LM iterations, 23-33 scipy Jacobians), but a forward-mode Jacobian in 5 directions costs
-about 16 residual evaluations (15-19; 7 once) where scipy's costs 5 simulations, so a Jacobian
-is only 17-33x faster, and the fit follows it. Per solver step the Jacobian costs 75-130 us
-against 5 us for the plain step, while the right-hand side's own JVP in 5 directions costs 2.6
-us against 0.6 us: the time goes into diffrax's step machinery under forward mode on XLA:CPU
-(many small kernels, shared/JAX_NOTES.md sec. 6), not into the model. (The variational
-equations, ``SolverSettings(adjoint="sensitivity")``, integrate the 5 sensitivity columns beside
-the state on its own steps without diffrax's forward-mode machinery: no faster here, 53 against
-42 ms per fit iteration in ``--quick``: the tangents of the right-hand side are the cost.)
+Measured (this 2-core machine, shared with other work, so wall times carry +-30 %; jax 0.10.2
+on CPU). Full, two runs of this version: jaxsv 1.93 and 2.22 s after compilation (24
+iterations, 22 Jacobians; 10.4 and 14.9 s on the first call), scipy b 57.2 and 55.8 s (215
+simulations); headline 29.6x and 25.1x (CPU time 15.8x and 13.8x: jaxsv's XLA uses both
+cores); about 3.5 minutes a run. The version before (fit batches vmapped, jaxsv's own stop
+tolerance ftol 1e-10): 2.9-4.1 s, 14.8-23.9x over four runs. One simulation is 34-83x faster
+in jaxsv and the iterations are comparable (24 LM iterations, 29-34 scipy Jacobians); a
+forward-mode Jacobian in 5 directions costs 6.6-8.5 residual evaluations where scipy's costs 5
+simulations, so a Jacobian is 26-49x faster, and the fit follows it. Per solver step the
+Jacobian costs about 40 us against 5 us for the plain step; the right-hand side's own JVP in 5
+directions costs 3.5 us against 0.5 us, six times a step. (The variational equations,
+``SolverSettings(adjoint="sensitivity")``, integrate the 5 sensitivity columns beside the state
+on its own steps without diffrax's forward-mode machinery: no faster here, 53 against 42 ms per
+fit iteration in ``--quick``: the tangents of the right-hand side are the cost.)
 With ``--solver kvaerno5`` one simulation took 120-210 ms, no faster than scipy's LSODA, and
 the fit stopped at its first Jacobian (lineax: non-finite input).
 
