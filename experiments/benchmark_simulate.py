@@ -153,21 +153,25 @@ def main():
         r = jaxsv.simulate(system, p, sig, ts, settings=settings)
         return jnp.sum((r["x_p"] / 1e-3) ** 2)
 
-    fwd = jax.jit(lambda th: loss(th, jaxsv.SolverSettings()))
-    t_fwd, _ = timed(lambda: fwd(theta0), repeat=3)
-    t_fwd, _ = timed(lambda: fwd(theta0), repeat=3)
-    print(f"\n4. gradient (jax.grad) of a loss with respect to all {len(names)} physical parameters")
-    print(f"   {'forward solve + loss':42s} {t_fwd * 1e3:9.1f} ms")
-    grad_ratio, g_ref = None, None
     configurations = (("reverse mode, checkpoints=diffrax default", jaxsv.SolverSettings()),
                       ("reverse mode, checkpoints=4096", jaxsv.SolverSettings(checkpoints=4096)),
                       ("variational equations (adjoint=sensitivity)", jaxsv.SolverSettings(adjoint="sensitivity")))
-    for label, st in configurations:
-        g = jax.jit(jax.grad(lambda th, st=st: loss(th, st)))
-        timed(lambda: g(theta0))
-        t_g, gv = timed(lambda: g(theta0), repeat=3)
+    fns = {"forward solve + loss": jax.jit(lambda th: loss(th, jaxsv.SolverSettings()))}
+    fns.update({label: jax.jit(jax.grad(lambda th, st=st: loss(th, st))) for label, st in configurations})
+    values = {label: jax.block_until_ready(f(theta0)) for label, f in fns.items()}  # compile
+    # interleaved rounds, the best of each: a burst of load on this shared machine then hits
+    # every candidate alike instead of one (the forward solve's timing is every ratio's divisor)
+    best = {label: np.inf for label in fns}
+    for _ in range(5):
+        for label, f in fns.items():
+            best[label] = min(best[label], timed(lambda f=f: f(theta0))[0])
+    t_fwd = best["forward solve + loss"]
+    print(f"\n4. gradient (jax.grad) of a loss with respect to all {len(names)} physical parameters (best of 5 interleaved rounds)")
+    print(f"   {'forward solve + loss':42s} {t_fwd * 1e3:9.1f} ms")
+    grad_ratio, g_ref = None, values[configurations[0][0]]
+    for label, _ in configurations:
+        t_g, gv = best[label], values[label]
         assert bool(jnp.all(jnp.isfinite(gv)))
-        g_ref = gv if g_ref is None else g_ref
         agree = float(jnp.max(jnp.abs(gv - g_ref)) / jnp.max(jnp.abs(g_ref)))
         print(f"   {label:42s} {t_g * 1e3:9.1f} ms   {t_g / t_fwd:5.2f}x the forward solve   (differs from the first by {agree:.0e})")
         grad_ratio = t_g / t_fwd if grad_ratio is None else min(grad_ratio, t_g / t_fwd)
