@@ -96,6 +96,7 @@ from scipy.integrate import solve_ivp  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
 import jaxsv  # noqa: E402
+from experiments.common import timed  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
 from identification import TimeDomain, fit, fit_settings  # noqa: E402
 from identification.free import free_parameters  # noqa: E402
@@ -172,15 +173,6 @@ class ScipyModel:
     def residuals(self, z):
         y = self.outputs(theta_np(self.fp, z))
         return np.concatenate([(y[k] - self.measured[k]) / self.noise[k] for k in self.measured])
-
-
-def timed(fn, repeat=1):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def clocked(fn):

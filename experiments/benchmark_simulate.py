@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
 import jaxsv  # noqa: E402
+from experiments.common import timed  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
 from jaxsv import parameters as P  # noqa: E402
 from jaxsv.signals import Step  # noqa: E402
@@ -58,17 +59,6 @@ def scipy_solve(params, method, rtol):
     if not sol.success:
         raise RuntimeError(f"scipy {method} failed: {sol.message}")
     return sol.y.T, scale
-
-
-def timed(fn, repeat=1):
-    best = np.inf
-    out = None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        jax.block_until_ready(out)
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def main():

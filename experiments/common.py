@@ -1,5 +1,5 @@
 """Helpers shared by the experiment scripts: 64-bit JAX, the results folder, CSV columns of
-batched results, and the markdown notes.
+batched results, the markdown notes, and the benchmarks' timer.
 
 Each script writes into ``experiments/results/`` (its own folder, so it replaces its own
 earlier output) unless ``--out DIR`` names another folder.
@@ -8,6 +8,7 @@ earlier output) unless ``--out DIR`` names another folder.
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 import jax
@@ -45,3 +46,13 @@ def batch_columns(result, names, labels) -> dict:
 def write_note(path: Path, title: str, body: str) -> None:
     path.write_text(f"# {title}\n\n{body.strip()}\n")
     print(f"wrote {path}")
+
+
+def timed(fn, repeat=1):
+    """(the best wall-clock seconds of ``repeat`` calls of ``fn``, waiting for JAX, the last result)."""
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(fn())
+        best = min(best, time.perf_counter() - t0)
+    return best, out

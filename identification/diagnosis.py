@@ -335,17 +335,12 @@ def _hypothesis(model, b, k, idx, n_data, params, names):
                 se = math.nan
             ci = (lo, hi) if at else (max(m - 1.96 * se, lo), min(m + 1.96 * se, hi))
             ests.append(FaultEstimate(fault.name, fault.unit, m, se, ci, fault.bounds, bool(at)))
-    nuis = {}
-    if model.nuisance:
-        p = model.params_at(jnp.asarray(z), jnp.asarray(idx))
-        nuis = {n: float(np.asarray(P.get(p, n))) for n in model.nuisance}
+    p = model.params_at(jnp.asarray(z), jnp.asarray(idx))
+    nuis = {n: float(np.asarray(P.get(p, n))) for n in model.nuisance}
     total = chi2 + prior if finite else math.inf
     name = " + ".join(names) if names else "no fault"
     return Hypothesis(name, tuple(names), ests, nuis, chi2, prior, n_data, total + 2 * d, total + d * math.log(n_data), 0.0,
-                      bool(b.done[k]) and b.messages[k] in CONVERGED, b.messages[k],
-                      model.params_at(jnp.asarray(z), jnp.asarray(idx)))
-
-
+                      bool(b.done[k]) and b.messages[k] in CONVERGED, b.messages[k], p)
 
 
 def _no_worse_than_healthy(model, b, best, aux, healthy_z, healthy_total):

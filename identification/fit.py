@@ -16,8 +16,8 @@ Solvers (``method=``):
 
 All starts of a multi-start run (``starts=N``: random points within the bounds besides the given
 start) are one compiled evaluation per iteration, row by row, skipping rows that have stopped
-(or whose trial step was rejected, for the Jacobian). Iterations run from Python, so progress is shown
-and the stop criteria (cost change, step, gradient, iterations) are ours; a fit whose residuals
+(or whose trial step was rejected, for the Jacobian). Iterations run from Python, so progress is
+shown and the stop criteria (cost change, step, gradient, iterations) are ours; a fit whose residuals
 cannot be evaluated at the start, or whose cost diverges, stops with :class:`FitError` saying which
 experiment and why.
 
@@ -120,15 +120,20 @@ def _evaluate(obj, z, aux, rows, jacobian: bool):
     return _by_row(functools.partial(_value_and_jacobian, obj) if jacobian else obj, z, aux, rows)
 
 
+def _rows(z, rows):
+    """The row mask as an array (all rows by default): one compiled signature either way."""
+    return jnp.ones(z.shape[0], bool) if rows is None else jnp.asarray(rows)
+
+
 def _residuals(obj, z, aux=None, rows=None):
     """``obj`` at the rows of ``z`` where ``rows`` is true (default all; ``aux``: a per-row
     pytree passed as its second argument)."""
-    return _evaluate(obj, z, aux, jnp.ones(z.shape[0], bool) if rows is None else jnp.asarray(rows), False)
+    return _evaluate(obj, z, aux, _rows(z, rows), False)
 
 
 def _residuals_and_jacobian(obj, z, aux=None, rows=None):
     """Residuals and their forward-mode Jacobian in ``z`` at the rows where ``rows`` is true."""
-    return _evaluate(obj, z, aux, jnp.ones(z.shape[0], bool) if rows is None else jnp.asarray(rows), True)
+    return _evaluate(obj, z, aux, _rows(z, rows), True)
 
 
 @dataclasses.dataclass

@@ -69,9 +69,9 @@ class SolverSettings(eqx.Module):
             optax); ``"forward"`` (forward-mode autodiff through the solver: ``jacfwd``,
             ``jvp``); ``"sensitivity"`` (the variational equations integrated alongside the
             state in one augmented solve, :mod:`jaxsv.variational`: ``jacfwd``, ``jvp`` and
-            ``grad``, with respect to parameters and ``x0`` only; the fastest for
-            Gauss-Newton / Levenberg-Marquardt Jacobians and, on CPU, for gradients with
-            respect to many parameters) or ``"direct"`` (both modes, slower).
+            ``grad``, with respect to parameters and ``x0`` only; on CPU the fastest
+            gradient with respect to many parameters, about as fast as ``"forward"`` for a
+            handful of directions) or ``"direct"`` (both modes, slower).
         checkpoints: checkpoints of the reverse-mode adjoint; ``None`` lets diffrax choose
             (about log(max_steps) of them: little memory, some recomputation; exact either way).
     """
@@ -184,24 +184,31 @@ def _scaled_rhs(system, scale, t, z, inputs, params):
     return system.rhs(t, z * scale, {k: s(t) for k, s in inputs.items()}, params) / scale
 
 
-def _integrate(system, params, inputs, ts, x0, jumps, settings, throw, adjoint):
-    """States at ``ts`` (unscaled), the diffrax result code, accepted+rejected and rejected steps."""
-    scale = jax.lax.stop_gradient(system.state_scales(params))
-    x0 = system.initial_state(params) if x0 is None else x0
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(lambda t, z, args: _scaled_rhs(system, scale, t, z, *args)),
+def _diffeqsolve(field, y0, args, ts, jumps, settings, throw, *, adjoint=None, norm=None):
+    """``field`` integrated from ``ts[0]`` to ``ts[-1]`` and saved at ``ts`` with the settings'
+    solver and step-size controller (the one call shared by plain and augmented solves)."""
+    return diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
         _SOLVERS[settings.solver](),
         t0=ts[0],
         t1=ts[-1],
         dt0=None,
-        y0=x0 / scale,
-        args=(inputs, params),
+        y0=y0,
+        args=args,
         saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=_controller(settings, jumps),
-        adjoint=adjoint,
+        stepsize_controller=_controller(settings, jumps, norm),
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         max_steps=settings.max_steps,
         throw=throw,
     )
+
+
+def _integrate(system, params, inputs, ts, x0, jumps, settings, throw, adjoint=None):
+    """States at ``ts`` (unscaled), the diffrax result code, accepted+rejected and rejected steps."""
+    scale = jax.lax.stop_gradient(system.state_scales(params))
+    x0 = system.initial_state(params) if x0 is None else x0
+    sol = _diffeqsolve(lambda t, z, args: _scaled_rhs(system, scale, t, z, *args), x0 / scale, (inputs, params), ts, jumps,
+                       settings, throw, adjoint=adjoint)
     return sol.ys * scale, sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
 
 

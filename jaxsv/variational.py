@@ -9,12 +9,13 @@ Ordinary Differential Equations I", sec. I.14)::
 are integrated alongside the scaled state by the same Runge-Kutta solver on the state's own
 step sequence (the error is controlled on ``z`` only). For an explicit method this is the
 forward-mode derivative of the discrete solution that ``adjoint="forward"`` takes by autodiff
-through diffrax (step sizes held fixed, as diffrax holds them): tests find the two equal from
-the rest state and within 1e-7 of each other from an operating point at rtol 1e-9. Here the
-tangent directions are one vectorised block of the state instead of tangents carried through
-the solver's step machinery: for a gradient with respect to all 81 parameters of the
-closed loop, 5-6 forward solves against 8-11 for reverse mode (README "Benchmark"); for a
-handful of directions it costs about what ``adjoint="forward"`` costs.
+through diffrax (step sizes held fixed, as diffrax holds them): measured equal from the rest
+state and within 7e-8 of each column's largest entry from an operating point at rtol 1e-9
+(the tests check both against finite differences). Here the tangent directions are one
+vectorised block of the state instead of tangents carried through the solver's step
+machinery: for a gradient with respect to all 81 parameters of the closed loop, 5-7 forward
+solves against 7-12 for reverse mode over runs (README "Benchmark"); for a handful of
+directions it costs about what ``adjoint="forward"`` costs.
 
 It is exposed as a ``jax.custom_jvp`` of the state trajectory whose tangent is linear in the
 input tangents (``dx = S_p dp + S_x0 dx0``), so ``jvp``/``jacfwd`` and, by transposition,
@@ -27,7 +28,6 @@ from __future__ import annotations
 
 import functools
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -35,7 +35,7 @@ import numpy as np
 import optimistix as optx
 from jax.custom_derivatives import SymbolicZero
 
-from .simulate import _SOLVERS, _controller, _integrate, _scaled_rhs
+from .simulate import _diffeqsolve, _integrate, _scaled_rhs
 
 __all__ = ["states_with_sensitivities"]
 
@@ -50,7 +50,7 @@ def states_with_sensitivities(system, params, inputs, ts, x0, jumps, settings, t
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
 def _states(system, throw, static, dynamic):
     params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
-    return _integrate(system, params, inputs, ts, x0, jumps, settings, throw, diffrax.RecursiveCheckpointAdjoint())
+    return _integrate(system, params, inputs, ts, x0, jumps, settings, throw)
 
 
 def _is_zero(tangent_tree) -> bool:
@@ -105,8 +105,8 @@ def _augmented_solve(system, leaves, treedef, p_static, active, with_x0, inputs,
     offsets = np.cumsum([0] + sizes)
 
     def rebuild(values, flat):
-        """The parameters with the active leaves taken from one flat vector (one tangent block
-        instead of a tangent per leaf: measured 1.6x faster for 81 parameters)."""
+        """The parameters with the active leaves taken from one flat vector (the tangent
+        directions are then one block, the columns of ``basis``)."""
         vals = list(values)
         for j, i in enumerate(active):
             vals[i] = jnp.reshape(flat[offsets[j]:offsets[j + 1]], shapes[j])
@@ -136,19 +136,8 @@ def _augmented_solve(system, leaves, treedef, p_static, active, with_x0, inputs,
         fz, lin = jax.linearize(lambda zz, a: _scaled_rhs(system, scale, t, zz, sig, rebuild(all_leaves, a)), z, act)
         return fz, jax.vmap(lin)(Z, basis)
 
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
-        _SOLVERS[settings.solver](),
-        t0=ts[0],
-        t1=ts[-1],
-        dt0=None,
-        y0=(z0, Z0),
-        args=(leaves, act0, inputs),
-        saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=_controller(settings, jumps, norm=lambda y: optx.rms_norm(y[0])),
-        max_steps=settings.max_steps,
-        throw=throw,
-    )
+    # error control on the state only: the sensitivities ride on the state's steps
+    sol = _diffeqsolve(field, (z0, Z0), (leaves, act0, inputs), ts, jumps, settings, throw, norm=lambda y: optx.rms_norm(y[0]))
     zs, Zs = sol.ys  # (T, n), (T, m, n)
     S = jnp.swapaxes(Zs, 1, 2) * scale[:, None]  # (T, n, m): d x_i / d column c
     return zs * scale, S[..., :k], S[..., k:], sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
