@@ -48,6 +48,7 @@ import numpy as np
 from jaxsv import parameters as P
 from jaxsv.faults import fmea_prior, get_fault, list_faults
 
+from .experiments import with_adjoint
 from .fit import CONVERGED, FitError, Minimised, _residuals_and_jacobian, minimise
 
 __all__ = ["Nuisance", "FaultEstimate", "Hypothesis", "Diagnosis", "diagnose", "estimate_fault", "DEFAULT_RATE_PER_FH"]
@@ -57,11 +58,12 @@ DEFAULT_RATE_PER_FH = 1e-7
 
 _EXTEND = 0.1  # one-sided faults may go this fraction of their range below 0
 
-SEPARATE = {"slide_binding": 0.01}
+SEPARATE = {"slide_binding": 0.001}
 """Faults solved in a batch of their own, from this small fraction of their range instead of
 the usual starts: Coulomb friction smoothed over ``spool.v_friction`` is stiff (moog31, 4 mA
-step, 20 ms: 0.01 s healthy, 0.23 s at 1 N, 1.2 s at 5 N, the explicit solver fails at 20 N;
-Kvaerno5 is slower still), so every trial step far from 0 is slow or fails. If its search ends
+step, 20 ms: 0.01 s healthy, 0.04 s at 0.1 N, 0.23 s at 1 N, 1.2 s at 5 N, the explicit solver
+fails at 20 N; Kvaerno5 is slower still), so every trial step far from 0 is slow or fails
+(from 0.1 N it finds 0.5 N and 2 N with the truth inside its interval). If its search ends
 worse than 'no fault', it is reported at magnitude 0 (:func:`_no_worse_than_healthy`)."""
 
 _FTOL = 1e-8
@@ -269,6 +271,12 @@ def _search_range(params, fault) -> tuple[float, float]:
 
 
 def _model(params, experiments, faults, nuisance):
+    """The hypotheses' shared model. Its simulations are differentiated by the tangent-linear
+    model (``adjoint="tangent"``), whatever the experiments' own adjoint: the candidates include
+    stiff Coulomb friction (slide binding), whose forward-mode derivative by the explicit solver
+    grows without bound (:mod:`jaxsv.variational`), and each hypothesis has one direction per
+    magnitude, where the tangent-linear model costs what forward mode does."""
+    experiments = [with_adjoint(e, "tangent") for e in experiments]
     nuisance = nuisance or Nuisance({})
     names, centre, sigma = nuisance.arrays(params)
     nlo, nhi = nuisance.limits(params)
@@ -306,12 +314,18 @@ def _solve(model, idx, starts, z_nuis, *, max_iterations, progress):
     if Z.shape[1] == 0:  # 'no fault' without nuisance: nothing to fit
         b = Minimised(np.asarray(Z), R, J, 0.5 * np.sum(R**2, axis=1), np.ones(1, bool), [CONVERGED[0]], 0, [])
     else:
-        b = minimise(model, Z, R, J, aux=aux, max_iterations=max_iterations, ftol=_FTOL, progress=progress)
+        # a trust region, at first the whole search range: the coordinates are magnitudes in units of their range
+        b = minimise(model, Z, R, J, aux=aux, method="tr", radius=1.0, max_iterations=max_iterations, ftol=_FTOL,
+                     progress=progress)
     best = {}
     for k, h in enumerate(rows):
         if h not in best or b.cost[k] < b.cost[best[h]]:
             best[h] = k
     return b, [best[h] for h in range(H)], aux
+
+
+_magnitudes = eqx.filter_jit(lambda model, z, idx: model.magnitudes(z, idx))
+_params_at = eqx.filter_jit(lambda model, z, idx: model.params_at(z, idx))  # eager: 40 ms per hypothesis
 
 
 def _hypothesis(model, b, k, idx, n_data, params, names):
@@ -324,7 +338,7 @@ def _hypothesis(model, b, k, idx, n_data, params, names):
     if d and finite:
         JtJ = J.T @ J
         cov = np.linalg.pinv(JtJ) if not np.all(np.isfinite(JtJ)) or np.linalg.cond(JtJ) > 1e14 else np.linalg.inv(JtJ)
-        mags = np.asarray(model.magnitudes(jnp.asarray(z), jnp.asarray(idx)))
+        mags = np.asarray(_magnitudes(model, jnp.asarray(z), jnp.asarray(idx)))
         for j, f in enumerate(idx):
             fault = get_fault(params, model.faults[f])
             lo, hi = float(model.lower[f]), float(model.upper[f])
@@ -335,7 +349,7 @@ def _hypothesis(model, b, k, idx, n_data, params, names):
                 se = math.nan
             ci = (lo, hi) if at else (max(m - 1.96 * se, lo), min(m + 1.96 * se, hi))
             ests.append(FaultEstimate(fault.name, fault.unit, m, se, ci, fault.bounds, bool(at)))
-    p = model.params_at(jnp.asarray(z), jnp.asarray(idx))
+    p = _params_at(model, jnp.asarray(z), jnp.asarray(idx))
     nuis = {n: float(np.asarray(P.get(p, n))) for n in model.nuisance}
     total = chi2 + prior if finite else math.inf
     name = " + ".join(names) if names else "no fault"

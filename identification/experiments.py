@@ -17,6 +17,7 @@ Bench quantities map to model outputs through :data:`OUTPUT_OF` (``spool_positio
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 
 import equinox as eqx
@@ -29,7 +30,8 @@ from jaxsv.analysis.frequency import frequency_response
 from jaxsv.signals import Sampled
 from jaxsv.simulate import SolverSettings, simulate
 
-__all__ = ["OUTPUT_OF", "TimeDomain", "FrequencyDomain", "StaticCurveExperiment", "fit_settings", "noise_from_differences"]
+__all__ = ["OUTPUT_OF", "TimeDomain", "FrequencyDomain", "StaticCurveExperiment", "fit_settings", "with_adjoint",
+           "noise_from_differences"]
 
 OUTPUT_OF = {
     "current": "current",
@@ -88,10 +90,14 @@ class TimeDomain(eqx.Module):
         u0 = {k: s(self.times[0]) for k, s in self.inputs.items()}
         return operating_point(self.system, params, u0, throw=False).x
 
+    @property
+    def solver_settings(self) -> SolverSettings:
+        """The settings its simulations use (``settings``, default :func:`fit_settings`)."""
+        return self.settings or fit_settings()
+
     def predict(self, params) -> dict:
         """Model outputs at ``times`` (SI)."""
-        r = simulate(self.system, params, self.inputs, self.times, x0=self._x0(params), settings=self.settings or fit_settings(),
-                     throw=False)
+        r = simulate(self.system, params, self.inputs, self.times, x0=self._x0(params), settings=self.solver_settings, throw=False)
         return {k: jnp.where(r.ok, r[k], jnp.nan) for k in self.measured}
 
     def residuals(self, params):
@@ -137,6 +143,16 @@ class TimeDomain(eqx.Module):
         return cls(system, ins, t, meas, nz, start, settings, name or f"{history.source} [{history.label}]")
 
 
+def with_adjoint(experiment, adjoint: str):
+    """``experiment`` with its simulations differentiated by ``adjoint`` (a
+    :class:`jaxsv.SolverSettings` adjoint; the other settings its own); one without simulations
+    (a static curve, a linearised frequency response) as it is."""
+    if not hasattr(experiment, "solver_settings"):
+        return experiment
+    settings = dataclasses.replace(experiment.solver_settings, adjoint=adjoint)
+    return eqx.tree_at(lambda e: e.settings, experiment, settings, is_leaf=lambda x: x is None)
+
+
 def noise_from_differences(y) -> float:
     """Noise standard deviation of a smooth signal plus white noise, from its second
     differences: ``std(y[k+1] - 2 y[k] + y[k-1]) / sqrt(6)`` (robustly, by the MAD), floored at
@@ -176,6 +192,12 @@ class FrequencyDomain(eqx.Module):
     settings: SolverSettings | None = None
     name: str = eqx.field(static=True, default="frequency response")
 
+    @property
+    def solver_settings(self) -> SolverSettings:
+        """The settings of its stepped-sine simulations (``settings``, default
+        :func:`fit_settings` at rtol 1e-7, atol 1e-12)."""
+        return self.settings or fit_settings(rtol=1e-7, atol=1e-12)
+
     def model(self, params):
         """The model's complex response at ``freq_Hz``."""
         if self.mode == "linear":
@@ -185,7 +207,7 @@ class FrequencyDomain(eqx.Module):
         from jaxsv.analysis import stepped_sine
 
         r = stepped_sine(self.system, params, self.freq_Hz, self.amplitude, input=self.input, output=self.output,
-                         offset=self.inputs, settings=self.settings or fit_settings(rtol=1e-7, atol=1e-12))
+                         offset=self.inputs, settings=self.solver_settings)
         return jnp.where(r.ok, r.gain, jnp.nan)
 
     def residuals(self, params):

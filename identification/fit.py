@@ -10,6 +10,13 @@ Solvers (``method=``):
   update; Jacobians by forward-mode autodiff through the simulation. Chosen by measurement:
   on this kind of problem Gauss-Newton-type steps reach the noise floor in ten-odd iterations,
   where first-order optimisers (Adam at 150 iterations) do not (shared/JAX_NOTES.md sec. 8).
+* ``"tr"``: Levenberg-Marquardt as a trust region in ``z`` (More & Sorensen's step on the
+  boundary; scipy ``least_squares``' radius rules: start at ``|z0|``, or 1 at ``z0 = 0``, or
+  the given ``radius``; a quarter of the step after a poor one, doubled after a good one on
+  the boundary). After a poor step it retreats to a quarter of it at once, where Nielsen's
+  damping takes several rejected steps and then crawls back (a wrong fault hypothesis, a
+  large-residual problem whose first Gauss-Newton step overshoots into a rough region of the
+  cost: armature spring, 6 against 13 iterations); the diagnosis uses it.
 * ``"gn"``: Gauss-Newton with step halving.
 * ``"adam"``, ``"lbfgs"``: optax optimisers on the cost (gradient ``J^T r``), for comparison
   and for very rough costs.
@@ -111,8 +118,15 @@ def _by_row(f, z, aux, rows):
     return jax.lax.map(one, (*args, rows))
 
 
-def _value_and_jacobian(obj, *a):
-    return obj(*a), jax.jacfwd(obj)(*a)
+def _value_and_jacobian(obj, z, *a):
+    """``obj(z, *a)`` and its Jacobian in ``z``, one ``jvp`` per coordinate (``vmap``): unlike
+    ``jax.jacfwd`` this accepts a primal that differs between directions, as the tangent-linear
+    solve's does (``SolverSettings(adjoint="tangent")``: each direction has its own steps)."""
+    if z.shape[0] == 0:
+        r = obj(z, *a)
+        return r, jnp.zeros(r.shape + (0,), r.dtype)
+    r, J = jax.vmap(lambda d: jax.jvp(lambda zz: obj(zz, *a), (z,), (d,)), out_axes=(0, -1))(jnp.eye(z.shape[0], dtype=z.dtype))
+    return r[0], J
 
 
 @eqx.filter_jit
@@ -319,7 +333,7 @@ def fit(
             ``StaticCurveExperiment`` (or anything with ``residuals(params)`` and ``size``).
         free: dotted names of the parameters to fit.
         bounds: name -> (low, high) (SI); default the physical range.
-        method: ``"lm"``, ``"gn"``, ``"adam"`` or ``"lbfgs"``.
+        method: ``"lm"``, ``"tr"``, ``"gn"``, ``"adam"`` or ``"lbfgs"``.
         starts: extra random starts within the bounds (evaluated with the given start as one batch).
         robust: ``None`` (least squares), ``"cauchy"`` or ``"huber"`` with threshold ``robust_c``
             noise standard deviations.
@@ -329,10 +343,10 @@ def fit(
         noise_known: whether the experiments' noise levels are true ones (covariance
             ``(J^T J)^-1``) or not (scaled by chi2/dof); default: True unless a robust loss is used.
         progress: ``True`` prints one line per iteration to stderr (or a callable
-            ``(iteration, cost, lambda)``).
+            ``(iteration, cost, lambda)``; for ``"tr"`` the trust radius in place of lambda).
     """
-    if method not in ("lm", "gn", "adam", "lbfgs"):
-        raise ValueError(f"method must be 'lm', 'gn', 'adam' or 'lbfgs', got {method!r}")
+    if method not in ("lm", "tr", "gn", "adam", "lbfgs"):
+        raise ValueError(f"method must be 'lm', 'tr', 'gn', 'adam' or 'lbfgs', got {method!r}")
     if not experiments:
         raise ValueError("no experiments to fit")
     t_start = time.perf_counter()
@@ -411,8 +425,35 @@ class Minimised(NamedTuple):
     history: list
 
 
+def _trust_region_step(H, g, radius):
+    """Per row, the minimiser of ``g.p + p.H.p / 2`` subject to ``|p| <= radius`` (More &
+    Sorensen 1983): the Gauss-Newton step where it lies inside, else ``-(H + lam I)^-1 g`` with
+    the damping ``lam`` that puts it on the boundary, by bisection on the eigen-decomposition of
+    ``H`` (``|p(lam)|`` decreases with ``lam``; bracket ``[|g|/radius - e_max, |g|/radius]``)."""
+    e, V = np.linalg.eigh(H)
+    e = np.maximum(e, 0.0)
+    a = np.einsum("spq,sp->sq", V, g)  # g in the eigenbasis
+
+    def length(lam):
+        den = e + lam[:, None]
+        return np.linalg.norm(np.divide(a, den, out=np.zeros_like(a), where=den > 0), axis=1)
+
+    gnorm = np.linalg.norm(g, axis=1)
+    inside = (e[:, 0] > 1e-12 * np.maximum(e[:, -1], 1e-300)) & (length(np.zeros(len(g))) <= radius)
+    hi = gnorm / radius
+    lo = np.maximum(hi - e[:, -1], 0.0)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        long = length(mid) > radius
+        lo, hi = np.where(long, mid, lo), np.where(long, hi, mid)
+    lam = np.where(inside, 0.0, hi)
+    den = e + lam[:, None]
+    return -np.einsum("spq,sq->sp", V, np.divide(a, den, out=np.zeros_like(a), where=den > 0))
+
+
 def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int = 50, ftol: float = 1e-10,
-             xtol: float = 1e-8, gtol: float = 1e-8, learning_rate: float = 0.05, progress=None) -> Minimised:
+             xtol: float = 1e-8, gtol: float = 1e-8, learning_rate: float = 0.05, radius: float | None = None,
+             progress=None) -> Minimised:
     """Least squares ``0.5 |obj(z)|^2`` from every row of ``Z`` at once (residuals ``R`` and
     Jacobians ``J`` given at ``Z``; one compiled evaluation per iteration over the rows still
     running, see :func:`_by_row`).
@@ -420,16 +461,20 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
     With ``aux`` (a pytree whose leaves have one row per row of ``Z``) the objective is
     ``obj(z, aux_row)``: the rows may then be different problems of one model, e.g. one fault
     hypothesis each. Levenberg-Marquardt with Nielsen's damping update and Marquardt's diagonal
-    scaling, Gauss-Newton with step halving, or optax's Adam / L-BFGS (not with ``aux``).
+    scaling (``"lm"``) or as a trust region (``"tr"``), Gauss-Newton with step halving, or
+    optax's Adam / L-BFGS (not with ``aux``); see the module docstring. ``radius``: the first
+    trust radius of ``"tr"`` in ``z`` (default ``|z0|`` per row, 1 where that is 0).
     """
     Zc = np.asarray(Z, dtype=float)
     S, p = Zc.shape
-    if aux is not None and method not in ("lm", "gn"):
-        raise ValueError("per-row problems (aux) are solved by 'lm' or 'gn' only")
+    if aux is not None and method not in ("lm", "tr", "gn"):
+        raise ValueError("per-row problems (aux) are solved by 'lm', 'tr' or 'gn' only")
     ok0 = np.all(np.isfinite(R), axis=1) & np.all(np.isfinite(J), axis=(1, 2))
     cost = np.where(ok0, 0.5 * np.sum(R**2, axis=1), np.inf)
     lam = np.full(S, 1e-3)
     nu = np.full(S, 2.0)
+    radius = np.full(S, float(radius)) if radius is not None else np.linalg.norm(Zc, axis=1)
+    radius = np.where(radius > 0, radius, 1.0)
     done = ~ok0
     messages = ["maximum number of iterations" if ok else "cannot be evaluated at the start" for ok in ok0]
     history = [float(cost[0])]
@@ -444,7 +489,21 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
     for it in range(1, max_iterations + 1):
         Jf = np.where(done[:, None, None], 0.0, J)  # a stopped row (or one that never started) takes no step
         g = np.einsum("snp,sn->sp", Jf, np.where(done[:, None], 0.0, R))
-        if method in ("lm", "gn"):
+        if method == "tr":
+            H = np.einsum("snp,snq->spq", Jf, Jf)
+            step = _trust_region_step(H, g, radius)
+            # the model's own minimum (inside the region) promises a relative reduction below
+            # ftol: converged without trying it (saves each converging row's last evaluation)
+            model_min = np.linalg.norm(step, axis=1) < 0.99 * radius
+            flat = ~done & model_min & (-(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
+                                        <= ftol * cost)
+            for k in np.flatnonzero(flat):
+                messages[k] = "cost change below ftol"
+            done |= flat
+            if done.all():
+                it -= 1  # nothing evaluated in this one
+                break
+        elif method in ("lm", "gn"):
             H = np.einsum("snp,snq->spq", Jf, Jf)
             diag = np.diagonal(H, axis1=1, axis2=2)
             d = np.maximum(diag, 1e-12 * np.max(diag, axis=1, keepdims=True))
@@ -461,11 +520,15 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
         Zt = Zc + step
         Rt = np.asarray(_residuals(obj, jnp.asarray(Zt), aux, jnp.asarray(~done)))
         ct = np.where(np.all(np.isfinite(Rt), axis=1), 0.5 * np.sum(Rt**2, axis=1), np.inf)
-        if method in ("lm", "gn"):
+        if method in ("lm", "tr", "gn"):
             pred = -(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
             rho = np.where(pred > 0, (cost - ct) / np.where(pred > 0, pred, 1.0), -1.0)
             accept = (ct < cost) & ~done
-            if method == "lm":
+            if method == "tr":  # scipy's update_tr_radius
+                length = np.linalg.norm(step, axis=1)
+                radius = np.where(~done & (rho < 0.25), np.maximum(0.25 * length, 1e-300),
+                                  np.where(~done & (rho > 0.75) & (length > 0.95 * radius), 2.0 * radius, radius))
+            elif method == "lm":
                 lam = np.where(accept, lam * np.maximum(1 / 3, 1 - (2 * rho - 1) ** 3), lam * nu)
                 nu = np.where(accept, 2.0, nu * 2)
             else:  # Gauss-Newton: halve rejected steps
@@ -492,11 +555,11 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
             J = np.where(accept[:, None, None], Jn, J)
         history.append(float(cost[0]))
         if progress:
-            progress(it, float(np.min(cost)), float(lam[int(np.argmin(cost))]))
+            progress(it, float(np.min(cost)), float((radius if method == "tr" else lam)[int(np.argmin(cost))]))
         # MINPACK-style tests: relative cost reduction (actual, and predicted for a rejected
         # step), relative step, and the cosine between the residual and the Jacobian columns
         small_f = (accept & (np.abs(prev - cost) <= ftol * np.maximum(cost, 1e-300)))
-        if method in ("lm", "gn"):
+        if method in ("lm", "tr", "gn"):
             small_f |= ~accept & (pred <= ftol * np.maximum(prev, 1e-300))
         small_x = np.linalg.norm(step, axis=1) <= xtol * (np.linalg.norm(Zc, axis=1) + xtol)
         gn = np.abs(np.einsum("snp,sn->sp", J, R))

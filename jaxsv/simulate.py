@@ -71,7 +71,11 @@ class SolverSettings(eqx.Module):
             state in one augmented solve, :mod:`jaxsv.variational`: ``jacfwd``, ``jvp`` and
             ``grad``, with respect to parameters and ``x0`` only; on CPU the fastest
             gradient with respect to many parameters, about as fast as ``"forward"`` for a
-            handful of directions) or ``"direct"`` (both modes, slower).
+            handful of directions); ``"tangent"`` (the tangent-linear model along each
+            ``jvp`` direction, under error control itself: forward mode only, one direction for
+            the cost of ``"forward"``, and finite where the explicit solver's forward-mode
+            derivative of a stiff friction grows without bound) or ``"direct"`` (both modes,
+            slower).
         checkpoints: checkpoints of the reverse-mode adjoint; ``None`` lets diffrax choose
             (about log(max_steps) of them: little memory, some recomputation; exact either way).
     """
@@ -83,14 +87,14 @@ class SolverSettings(eqx.Module):
     icoeff: float = eqx.field(static=True, default=0.3)
     dtmax: float | None = eqx.field(static=True, default=None)
     max_steps: int = eqx.field(static=True, default=200_000)
-    adjoint: Literal["checkpoint", "forward", "sensitivity", "direct"] = eqx.field(static=True, default="checkpoint")
+    adjoint: Literal["checkpoint", "forward", "sensitivity", "tangent", "direct"] = eqx.field(static=True, default="checkpoint")
     checkpoints: int | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if self.solver is not None and self.solver not in _SOLVERS:
             raise ValueError(f"unknown solver {self.solver!r}; choose from {sorted(_SOLVERS)}")
-        if self.adjoint not in ("checkpoint", "forward", "sensitivity", "direct"):
-            raise ValueError(f"adjoint must be 'checkpoint', 'forward', 'sensitivity' or 'direct', got {self.adjoint!r}")
+        if self.adjoint not in ("checkpoint", "forward", "sensitivity", "tangent", "direct"):
+            raise ValueError(f"adjoint must be 'checkpoint', 'forward', 'sensitivity', 'tangent' or 'direct', got {self.adjoint!r}")
 
     def _adjoint(self):
         if self.adjoint == "forward":
@@ -214,10 +218,11 @@ def _integrate(system, params, inputs, ts, x0, jumps, settings, throw, adjoint=N
 
 @eqx.filter_jit
 def _solve(system, params, inputs, ts, x0, jumps, settings, throw):
-    if settings.adjoint == "sensitivity":
-        from .variational import states_with_sensitivities
+    if settings.adjoint in ("sensitivity", "tangent"):
+        from .variational import states_with_sensitivities, states_with_tangents
 
-        xs, result, num_steps, num_rejected = states_with_sensitivities(system, params, inputs, ts, x0, jumps, settings, throw)
+        solve = states_with_sensitivities if settings.adjoint == "sensitivity" else states_with_tangents
+        xs, result, num_steps, num_rejected = solve(system, params, inputs, ts, x0, jumps, settings, throw)
     else:
         xs, result, num_steps, num_rejected = _integrate(system, params, inputs, ts, x0, jumps, settings, throw, settings._adjoint())
     finite = jnp.all(jnp.isfinite(xs), axis=-1)

@@ -1,5 +1,6 @@
 """Forward sensitivities: the states and their derivatives with respect to the parameters (and
-the initial state) in one augmented solve, behind ``SolverSettings(adjoint="sensitivity")``.
+the initial state) in one augmented solve, behind ``SolverSettings(adjoint="sensitivity")``
+and ``SolverSettings(adjoint="tangent")``.
 
 The variational equations of ``dz/dt = f(t, z, p)`` (Hairer, Norsett & Wanner, "Solving
 Ordinary Differential Equations I", sec. I.14)::
@@ -17,16 +18,29 @@ machinery: for a gradient with respect to all 81 parameters of the closed loop, 
 solves against 7-12 for reverse mode over runs (README "Benchmark"); for a handful of
 directions it costs about what ``adjoint="forward"`` costs.
 
-It is exposed as a ``jax.custom_jvp`` of the state trajectory whose tangent is linear in the
-input tangents (``dx = S_p dp + S_x0 dx0``), so ``jvp``/``jacfwd`` and, by transposition,
-``grad``/``vjp`` all work. Only parameter leaves whose tangent is not a symbolic zero get
-columns: a Jacobian with respect to 5 of the 81 parameters integrates 5 columns (plus one per
-state when ``x0`` itself depends on the parameters, e.g. an operating point).
+Two ``jax.custom_jvp`` forms of the state trajectory:
+
+* ``"sensitivity"``: the matrix ``S`` (one column per element of every parameter leaf whose
+  tangent is not a symbolic zero, plus one per state when ``x0`` itself depends on the
+  parameters, e.g. an operating point), then the tangent ``dx = S_p dp + S_x0 dx0``, linear in
+  the input tangents, so ``jvp``/``jacfwd`` and, by transposition, ``grad``/``vjp`` all work.
+  The error is controlled on ``z`` only.
+* ``"tangent"`` (the tangent-linear model): one column ``s`` along the jvp's own direction,
+  ``ds/dt = f_z s + f_p dp + f_u du`` (parameters, ``x0`` and the input signals' parameters),
+  with ``s`` *under error control too* (the larger of the two RMS errors; CVODES calls this
+  including the sensitivities in the error test). Where the explicit solver keeps the state
+  bounded only by its error control -- a stiff mode at the edge of stability, e.g. Coulomb
+  friction smoothed over 1e-4 m/s, whose state chatters within tolerance -- the tangent of the
+  same steps grows without bound (measured, moog31 with 2 N slide binding, 4 mA step: d x_v /
+  d F_c of 1e235 by ``adjoint="forward"`` against 1.6e-6 m/N by central differences); here its
+  own error forces the steps that keep it accurate. Each direction has its own steps, so the
+  primal output is batched under ``vmap`` of ``jvp``: ``jax.jacfwd`` refuses it, take
+  ``vmap(jvp)`` with ``out_axes=0`` (:func:`identification.fit` does). For one direction it
+  costs what ``"forward"`` costs; ``k`` directions cost ``k`` augmented solves (5: about twice
+  ``"forward"``). Forward mode only: the tangent solve is a loop that JAX cannot transpose.
 """
 
 from __future__ import annotations
-
-import functools
 
 import equinox as eqx
 import jax
@@ -37,7 +51,7 @@ from jax.custom_derivatives import SymbolicZero
 
 from .simulate import _diffeqsolve, _integrate, _scaled_rhs
 
-__all__ = ["states_with_sensitivities"]
+__all__ = ["states_with_sensitivities", "states_with_tangents"]
 
 
 def states_with_sensitivities(system, params, inputs, ts, x0, jumps, settings, throw):
@@ -47,10 +61,12 @@ def states_with_sensitivities(system, params, inputs, ts, x0, jumps, settings, t
     return _states(system, throw, static, dynamic)
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
-def _states(system, throw, static, dynamic):
+def _plain(system, throw, static, dynamic):
     params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
     return _integrate(system, params, inputs, ts, x0, jumps, settings, throw)
+
+
+_states = jax.custom_jvp(_plain, nondiff_argnums=(0, 1, 2))
 
 
 def _is_zero(tangent_tree) -> bool:
@@ -64,7 +80,8 @@ def _states_jvp(system, throw, static, primals, tangents):
     if not (_is_zero(d_inputs) and _is_zero(d_ts) and _is_zero(d_jumps)):
         raise ValueError(
             "SolverSettings(adjoint='sensitivity') differentiates with respect to the parameters and x0 only; "
-            "the inputs or the output times carry a derivative here: use adjoint='forward' or 'checkpoint'"
+            "the inputs or the output times carry a derivative here: use adjoint='tangent' (forward mode), "
+            "'forward' or 'checkpoint'"
         )
     params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
     p_dyn, p_static = eqx.partition(params, eqx.is_array)
@@ -141,3 +158,65 @@ def _augmented_solve(system, leaves, treedef, p_static, active, with_x0, inputs,
     zs, Zs = sol.ys  # (T, n), (T, m, n)
     S = jnp.swapaxes(Zs, 1, 2) * scale[:, None]  # (T, n, m): d x_i / d column c
     return zs * scale, S[..., :k], S[..., k:], sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
+
+
+def states_with_tangents(system, params, inputs, ts, x0, jumps, settings, throw):
+    """As :func:`states_with_sensitivities`, differentiable in forward mode only, through the
+    tangent-linear model along each jvp direction (see the module docstring)."""
+    dynamic, static = eqx.partition((params, x0, inputs, ts, jumps, settings), eqx.is_array)
+    return _tangent_states(system, throw, static, dynamic)
+
+
+_tangent_states = jax.custom_jvp(_plain, nondiff_argnums=(0, 1, 2))
+
+
+def _float_leaves(primal, tangent):
+    """The inexact-dtype array leaves of ``primal``, their tangents (symbolic zeros made zeros)
+    and a function putting new values for them back into ``primal``."""
+    dyn, rest = eqx.partition(primal, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dyn)
+    d_leaves = treedef.flatten_up_to(tangent)
+    idx = [i for i, a in enumerate(leaves) if jnp.issubdtype(a.dtype, jnp.inexact)]
+    d = [jnp.zeros_like(leaves[i]) if isinstance(d_leaves[i], SymbolicZero) else d_leaves[i] for i in idx]
+
+    def rebuild(values):
+        vals = list(leaves)
+        for j, i in enumerate(idx):
+            vals[i] = values[j]
+        return eqx.combine(jax.tree_util.tree_unflatten(treedef, vals), rest)
+
+    return [leaves[i] for i in idx], d, rebuild
+
+
+def _tangent_states_jvp(system, throw, static, primals, tangents):
+    (dynamic,), (d_dynamic,) = primals, tangents
+    d_params, d_x0, d_inputs, d_ts, d_jumps, _ = d_dynamic  # tolerances' tangents: step sizes are not differentiated
+    if not (_is_zero(d_ts) and _is_zero(d_jumps)):
+        raise ValueError("SolverSettings(adjoint='tangent') differentiates with respect to the parameters, x0 and the "
+                         "inputs' parameters, not the output times: use adjoint='forward'")
+    if _is_zero(d_params) and _is_zero(d_x0) and _is_zero(d_inputs):
+        out = _tangent_states(system, throw, static, dynamic)
+        return out, jax.tree_util.tree_map(_zero_tangent, out)
+    params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
+    p_vals, dp, p_rebuild = _float_leaves(params, d_params)
+    u_vals, du, u_rebuild = _float_leaves(inputs, d_inputs)
+    scale = jax.lax.stop_gradient(system.state_scales(params))
+    if x0 is None:  # the rest state depends on the parameters
+        z0, s0 = jax.jvp(lambda pv: system.initial_state(p_rebuild(pv)) / scale, (p_vals,), (dp,))
+    else:
+        z0 = x0 / scale
+        s0 = jnp.zeros_like(z0) if _is_zero(d_x0) else d_x0 / scale
+
+    def field(t, y, args):
+        pv, dpv, uv, duv = args
+        return jax.jvp(lambda zz, a, b: _scaled_rhs(system, scale, t, zz, u_rebuild(b), p_rebuild(a)), (y[0], pv, uv),
+                       (y[1], dpv, duv))
+
+    sol = _diffeqsolve(field, (z0, s0), (p_vals, dp, u_vals, du), ts, jumps, settings, throw,
+                       norm=lambda y: jnp.maximum(optx.rms_norm(y[0]), optx.rms_norm(y[1])))
+    zs, ss = sol.ys
+    aux = (sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"])
+    return (zs * scale, *aux), (ss * scale, *jax.tree_util.tree_map(_zero_tangent, aux))
+
+
+_tangent_states.defjvp(_tangent_states_jvp, symbolic_zeros=True)

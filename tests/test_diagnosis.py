@@ -161,3 +161,15 @@ def test_test_design_picks_the_test_that_beats_the_default(moog31, valve):
     e_best = estimate_fault(valve, moog31, [bench_run(valve, truth, seed=7, amplitude=amp)], "feedback_spring_loss").estimates[0]
     e_def = estimate_fault(valve, moog31, [bench_run(valve, truth, seed=7)], "feedback_spring_loss").estimates[0]
     assert e_best.std_error < e_def.std_error
+
+
+def test_slide_binding_is_found_with_its_true_magnitude_in_the_interval(moog31, valve):
+    """Stiff Coulomb friction (smoothed over 1e-4 m/s): its hypothesis is differentiated by the
+    tangent-linear model; forward mode through the explicit solver's steps gave derivatives of
+    1e22 here, and the search stopped short (1.0-1.6 N for 2 N) with an interval of zero width.
+    (At nominal conditions, without the envelope: one direction per Jacobian, for speed.)"""
+    truth = jaxsv.apply_fault(moog31, "slide_binding", 2.0)
+    d = diagnose(valve, moog31, [bench_run(valve, truth, seed=1)], faults=["slide_binding"])
+    assert d.best.name == "slide_binding", d.report()
+    est = d.best.estimates[0]
+    assert abs(est.magnitude - 2.0) <= 2.576 * est.std_error, est.text()

@@ -7,6 +7,7 @@ import pytest
 
 import jaxsv
 from identification import FitError, FrequencyDomain, TimeDomain, fit, fit_settings
+from identification.fit import CONVERGED, _residuals_and_jacobian
 from jaxsv import parameters as P
 from jaxsv.analysis import frequency_response, linearize, operating_point
 from jaxsv.signals import Step
@@ -123,6 +124,8 @@ def test_multistart_and_methods_agree(moog31, valve, bode_truth):
     assert lm.start_costs.size == 4
     gn = fit(perturbed(moog31, names), [exp], names, method="gn")
     np.testing.assert_allclose(gn.estimates, lm.estimates, rtol=1e-5)
+    tr = fit(perturbed(moog31, names), [exp], names, method="tr")
+    np.testing.assert_allclose(tr.estimates, lm.estimates, rtol=1e-5)
     np.testing.assert_allclose(lm.estimates, truth(moog31, names), rtol=1e-5)
 
 
@@ -138,3 +141,48 @@ def test_bad_fits_say_why(moog31, valve, bode_truth, step_experiment):
                           {"x_v": step_experiment.measured["x_v"].at[3].set(jnp.nan)}, {"x_v": 1e-7}, start="rest")
     with pytest.raises(FitError, match="cannot be evaluated at the starting parameters"):
         fit(moog31, [nan_data], ["feedback_spring.Kf"])
+
+
+def test_trust_region_step_is_the_constrained_minimiser():
+    """The step minimises g.p + p.H.p/2 on |p| <= radius: the KKT conditions (H + lam I) p = -g
+    with lam >= 0, and |p| = radius where lam > 0; the Gauss-Newton step where it fits."""
+    from identification.fit import _trust_region_step
+
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((6, 8, 3)) * np.array([1.0, 1e-2, 1e2])  # badly scaled columns
+    H = np.einsum("snp,snq->spq", A, A)
+    g = rng.standard_normal((6, 3))
+    gn = -np.linalg.solve(H, g[..., None])[..., 0]
+    radius = np.linalg.norm(gn, axis=1) * np.array([1e-4, 0.1, 0.5, 0.99, 1.5, 10.0])
+    p = _trust_region_step(H, g, radius)
+    length = np.linalg.norm(p, axis=1)
+    lam = -np.einsum("sp,sp->s", p, np.einsum("spq,sq->sp", H, p) + g) / length**2
+    assert np.all(lam >= -1e-8 * np.linalg.norm(H, axis=(1, 2)))
+    kkt = np.einsum("spq,sq->sp", H, p) + g + lam[:, None] * p
+    np.testing.assert_allclose(kkt, 0.0, atol=1e-8 * np.max(np.abs(g)))
+    np.testing.assert_allclose(length[:4], radius[:4], rtol=1e-9)  # on the boundary
+    np.testing.assert_allclose(p[4:], gn[4:], rtol=1e-7)  # the Gauss-Newton step fits inside (cond(H) ~ 1e8)
+
+
+def test_trust_region_lm_reaches_scipy_minimum_of_a_large_residual_problem():
+    """Freudenstein & Roth (More, Garbow & Hillstrom 1981, problem 2) from its standard start:
+    a large-residual local minimum (cost 24.49) that Gauss-Newton models poorly (linear
+    convergence along a curved valley); "tr" and "lm" stop where scipy's trust-region
+    reflective method does, to the 1e-6 gain over five iterations that ends a fit (the noise
+    floor test: 2e-8 of the cost here, 1e-4 in z)."""
+    from scipy.optimize import least_squares
+
+    from identification.fit import minimise
+
+    def residuals(z):
+        return jnp.stack([-13.0 + z[0] + ((5.0 - z[1]) * z[1] - 2.0) * z[1], -29.0 + z[0] + ((z[1] + 1.0) * z[1] - 14.0) * z[1]])
+
+    z0 = np.array([0.5, -2.0])
+    ref = least_squares(lambda z: np.asarray(residuals(jnp.asarray(z))), z0, method="trf", xtol=1e-12, ftol=1e-12)
+    Z = jnp.asarray(z0[None])
+    R, J = (np.asarray(a) for a in _residuals_and_jacobian(residuals, Z))
+    for method in ("tr", "lm"):
+        b = minimise(residuals, Z, R, J, method=method, max_iterations=100, ftol=1e-14, xtol=1e-12)
+        assert b.done[0] and b.messages[0] in CONVERGED, (method, b.messages)
+        np.testing.assert_allclose(b.z[0], ref.x, rtol=1e-3)
+        assert b.cost[0] == pytest.approx(ref.cost, rel=1e-7)

@@ -113,6 +113,34 @@ def test_variational_equations_refuse_derivatives_of_the_input(moog31, open_loop
         jax.grad(final_spool)(2.5)
 
 
+def test_tangent_linear_model_stays_accurate_through_stiff_coulomb_friction(moog31):
+    """adjoint="tangent" with 2 N of slide binding (Coulomb friction smoothed over 1e-4 m/s):
+    the explicit solver keeps the state bounded only by its error control, and forward mode
+    through its steps gave d x_v / d F_c of 3e22 m/N here (measured; central differences:
+    1.6e-6). The tangent under error control matches central differences, along two
+    directions of one vmap(jvp), each its own solve: the fault magnitude (through the
+    operating point too) and the step amplitude (an input's parameter)."""
+    from jaxsv.analysis import operating_point
+
+    system = jaxsv.OpenLoop(jaxsv.TwoStageValve(drive="current"))
+    ts = jnp.linspace(0.0, 0.01, 41)
+    settings = jaxsv.SolverSettings(rtol=1e-8, atol=1e-10, adjoint="tangent")
+
+    def spool(theta):
+        p = jaxsv.apply_fault(moog31, "slide_binding", theta[0])
+        x0 = operating_point(system, p, {"current": 0.0}, throw=False).x
+        return jaxsv.simulate(system, p, Step(theta[1], start=1e-3), ts, x0=x0, settings=settings)["x_v"]
+
+    theta = jnp.array([2.0, 4e-3])
+    y, J = jax.jit(jax.vmap(lambda d: jax.jvp(spool, (theta,), (d,)), out_axes=(0, -1)))(jnp.eye(2))
+    f = jax.jit(spool)
+    h = jnp.array([1e-3, 1e-6])
+    J_fd = jnp.stack([(f(theta.at[i].add(h[i])) - f(theta.at[i].add(-h[i]))) / (2 * h[i]) for i in range(2)], axis=-1)
+    scale = jnp.max(jnp.abs(J_fd), axis=0)
+    np.testing.assert_allclose(J / scale, J_fd / scale, rtol=0, atol=1e-4)
+    np.testing.assert_allclose(y[0], f(theta), rtol=0, atol=1e-9)  # the primal: the state's own solve, within tolerance
+
+
 def test_second_call_with_new_values_does_not_recompile(moog31):
     traces = []
 

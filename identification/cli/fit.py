@@ -51,7 +51,8 @@ def add_parser(sub) -> dict:
     add_system_options(f)
     f.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI", help="bounds of a free parameter in SI (repeatable)")
     add_data_options(f)
-    f.add_argument("--method", choices=["lm", "gn", "adam", "lbfgs"], default="lm", help="optimiser [lm]")
+    f.add_argument("--method", choices=["lm", "tr", "gn", "adam", "lbfgs"], default="lm",
+                   help="optimiser: Levenberg-Marquardt (lm), as a trust region (tr), Gauss-Newton (gn), adam, lbfgs [lm]")
     f.add_argument("--starts", type=int, default=0, metavar="N", help="extra random starts within the bounds, vmapped [0]")
     f.add_argument("--robust", choices=["cauchy", "huber"], default=None, help="robust loss against outliers [least squares]")
     f.add_argument("--max-iterations", type=int, default=100, metavar="N", help="[100]")
