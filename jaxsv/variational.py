@@ -170,22 +170,22 @@ def states_with_tangents(system, params, inputs, ts, x0, jumps, settings, throw)
 _tangent_states = jax.custom_jvp(_plain, nondiff_argnums=(0, 1, 2))
 
 
-def _float_leaves(primal, tangent):
-    """The inexact-dtype array leaves of ``primal``, their tangents (symbolic zeros made zeros)
-    and a function putting new values for them back into ``primal``."""
+def _active_leaves(primal, tangent):
+    """The array leaves of ``primal`` and of ``tangent``, the indices of those with a tangent
+    (inexact dtype, not a symbolic zero), and ``rebuild(leaves, values)``: ``primal`` with the
+    active leaves replaced by ``values``."""
     dyn, rest = eqx.partition(primal, eqx.is_array)
     leaves, treedef = jax.tree_util.tree_flatten(dyn)
     d_leaves = treedef.flatten_up_to(tangent)
-    idx = [i for i, a in enumerate(leaves) if jnp.issubdtype(a.dtype, jnp.inexact)]
-    d = [jnp.zeros_like(leaves[i]) if isinstance(d_leaves[i], SymbolicZero) else d_leaves[i] for i in idx]
+    active = [i for i, d in enumerate(d_leaves) if not isinstance(d, SymbolicZero) and jnp.issubdtype(leaves[i].dtype, jnp.inexact)]
 
-    def rebuild(values):
-        vals = list(leaves)
-        for j, i in enumerate(idx):
+    def rebuild(all_leaves, values):
+        vals = list(all_leaves)
+        for j, i in enumerate(active):
             vals[i] = values[j]
         return eqx.combine(jax.tree_util.tree_unflatten(treedef, vals), rest)
 
-    return [leaves[i] for i in idx], d, rebuild
+    return leaves, d_leaves, active, rebuild
 
 
 def _tangent_states_jvp(system, throw, static, primals, tangents):
@@ -198,21 +198,24 @@ def _tangent_states_jvp(system, throw, static, primals, tangents):
         out = _tangent_states(system, throw, static, dynamic)
         return out, jax.tree_util.tree_map(_zero_tangent, out)
     params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
-    p_vals, dp, p_rebuild = _float_leaves(params, d_params)
-    u_vals, du, u_rebuild = _float_leaves(inputs, d_inputs)
+    # only the leaves with a tangent are differentiated (as forward mode skips symbolic zeros)
+    p_leaves, dp_leaves, p_active, p_rebuild = _active_leaves(params, d_params)
+    u_leaves, du_leaves, u_active, u_rebuild = _active_leaves(inputs, d_inputs)
+    pv, dpv = [p_leaves[i] for i in p_active], [dp_leaves[i] for i in p_active]
+    uv, duv = [u_leaves[i] for i in u_active], [du_leaves[i] for i in u_active]
     scale = jax.lax.stop_gradient(system.state_scales(params))
     if x0 is None:  # the rest state depends on the parameters
-        z0, s0 = jax.jvp(lambda pv: system.initial_state(p_rebuild(pv)) / scale, (p_vals,), (dp,))
+        z0, s0 = jax.jvp(lambda a: system.initial_state(p_rebuild(p_leaves, a)) / scale, (pv,), (dpv,))
     else:
         z0 = x0 / scale
         s0 = jnp.zeros_like(z0) if _is_zero(d_x0) else d_x0 / scale
 
     def field(t, y, args):
-        pv, dpv, uv, duv = args
-        return jax.jvp(lambda zz, a, b: _scaled_rhs(system, scale, t, zz, u_rebuild(b), p_rebuild(a)), (y[0], pv, uv),
-                       (y[1], dpv, duv))
+        p_all, a, da, u_all, b, db = args
+        return jax.jvp(lambda zz, aa, bb: _scaled_rhs(system, scale, t, zz, u_rebuild(u_all, bb), p_rebuild(p_all, aa)),
+                       (y[0], a, b), (y[1], da, db))
 
-    sol = _diffeqsolve(field, (z0, s0), (p_vals, dp, u_vals, du), ts, jumps, settings, throw,
+    sol = _diffeqsolve(field, (z0, s0), (p_leaves, pv, dpv, u_leaves, uv, duv), ts, jumps, settings, throw,
                        norm=lambda y: jnp.maximum(optx.rms_norm(y[0]), optx.rms_norm(y[1])))
     zs, ss = sol.ys
     aux = (sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"])
