@@ -1,13 +1,13 @@
-"""Benchmark: a diagnosis with all single-fault hypotheses on one dataset (jaxsv, one vmapped
-Levenberg-Marquardt batch, after compilation) against a loop of ``scipy.optimize.least_squares``
-fits, one per hypothesis, on the same data, from one run.
+"""Benchmark: a diagnosis with all single-fault hypotheses on one dataset (jaxsv, one batch of
+trust-region Levenberg-Marquardt searches, after compilation) against a loop of
+``scipy.optimize.least_squares`` fits, one per hypothesis, on the same data, from one run.
 
 Data: the open-loop moog31 valve (current drive, open ports) with its left nozzle 20 % clogged,
 oil at 50 C (off the nominal 40 C), from steady state, 4 mA current step at 1 ms; 20 ms of
 spool position x_v and load flow Q_L at 201 samples with noise of 0.1 % of each output's
 range. Hypotheses: every registered fault of the two-stage valve (``--quick``: six of them, on
 10 ms and 101 samples); each is a one-parameter fit of the fault magnitude from 10 % of its
-range, within its search range (:mod:`identification.diagnosis`).
+range (slide binding: 0.1 %, ``SEPARATE``), within its search range (:mod:`identification.diagnosis`).
 
 * jaxsv: :func:`identification.diagnose` ('no fault' and every single fault in one batch;
   slide binding, whose friction is stiff, in a batch of its own), timed after a first call that

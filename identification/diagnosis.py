@@ -6,10 +6,13 @@ squares problem of one shared model: the nominal parameters with *all* candidate
 applied, each at magnitude 0 except the hypothesis' own (a fault at 0 is the identity), plus
 the **nuisance parameters** of normal variation (operating conditions such as oil temperature
 and supply pressure, parameter tolerances) that every hypothesis, "no fault" included, may
-move within their envelope. The hypotheses are solved together, one Levenberg-Marquardt batch
-(:func:`identification.fit.minimise`: one compiled model, each iteration evaluating only the
-hypotheses still running), so a diagnosis of all single faults costs about one fit of a few
-parameters per hypothesis, without a compilation per hypothesis.
+move within their envelope. The hypotheses are solved together, one batch of trust-region
+Levenberg-Marquardt searches (:func:`identification.fit.minimise`, ``method="tr"``: one
+compiled model, each iteration evaluating only the hypotheses still running; the trust region
+keeps a wrong hypothesis, a large-residual problem, from overshooting into the rough far end
+of its range), so a diagnosis of all single faults costs about one fit of a few parameters per
+hypothesis, without a compilation per hypothesis. Jacobians come from the tangent-linear model
+(``SolverSettings(adjoint="tangent")``), finite through stiff friction.
 
 Statistics (noise levels known, as the experiments state them):
 

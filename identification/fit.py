@@ -16,7 +16,7 @@ Solvers (``method=``):
   the boundary). After a poor step it retreats to a quarter of it at once, where Nielsen's
   damping takes several rejected steps and then crawls back (a wrong fault hypothesis, a
   large-residual problem whose first Gauss-Newton step overshoots into a rough region of the
-  cost: armature spring, 6 against 13 iterations); the diagnosis uses it.
+  cost: armature spring, 7 against 13 trial steps); the diagnosis uses it.
 * ``"gn"``: Gauss-Newton with step halving.
 * ``"adam"``, ``"lbfgs"``: optax optimisers on the cost (gradient ``J^T r``), for comparison
   and for very rough costs.
