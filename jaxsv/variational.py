@@ -74,6 +74,24 @@ def _is_zero(tangent_tree) -> bool:
     return all(isinstance(t, SymbolicZero) for t in leaves)
 
 
+def _active_leaves(primal, tangent):
+    """The array leaves of ``primal`` and of ``tangent``, the indices of those with a tangent
+    (inexact dtype, not a symbolic zero), and ``rebuild(leaves, values)``: ``primal`` with the
+    active leaves replaced by ``values``."""
+    dyn, rest = eqx.partition(primal, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dyn)
+    d_leaves = treedef.flatten_up_to(tangent)
+    active = [i for i, d in enumerate(d_leaves) if not isinstance(d, SymbolicZero) and jnp.issubdtype(leaves[i].dtype, jnp.inexact)]
+
+    def rebuild(all_leaves, values):
+        vals = list(all_leaves)
+        for j, i in enumerate(active):
+            vals[i] = values[j]
+        return eqx.combine(jax.tree_util.tree_unflatten(treedef, vals), rest)
+
+    return leaves, d_leaves, active, rebuild
+
+
 def _states_jvp(system, throw, static, primals, tangents):
     (dynamic,), (d_dynamic,) = primals, tangents
     d_params, d_x0, d_inputs, d_ts, d_jumps, _ = d_dynamic  # tolerances' tangents: step sizes are not differentiated
@@ -84,17 +102,14 @@ def _states_jvp(system, throw, static, primals, tangents):
             "'forward' or 'checkpoint'"
         )
     params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
-    p_dyn, p_static = eqx.partition(params, eqx.is_array)
-    leaves, treedef = jax.tree_util.tree_flatten(p_dyn)
-    d_leaves = treedef.flatten_up_to(d_params)
-    active = [i for i, d in enumerate(d_leaves) if not isinstance(d, SymbolicZero) and jnp.issubdtype(leaves[i].dtype, jnp.inexact)]
+    leaves, d_leaves, active, p_rebuild = _active_leaves(params, d_params)
     with_x0 = x0 is not None and not _is_zero(d_x0)
     if not active and not with_x0:
         out = _states(system, throw, static, dynamic)
         return out, jax.tree_util.tree_map(_zero_tangent, out)
 
     xs, S_p, S_x0, result, num_steps, num_rejected = _augmented_solve(
-        system, leaves, treedef, p_static, active, with_x0, inputs, ts, x0, jumps, settings, throw
+        system, leaves, p_rebuild, active, with_x0, inputs, ts, x0, jumps, settings, throw
     )
     d_xs = jnp.zeros_like(xs)
     if active:  # the tangent is linear in the input tangents (so reverse mode transposes it)
@@ -113,7 +128,7 @@ def _zero_tangent(a):
     return jnp.zeros_like(a) if jnp.issubdtype(a.dtype, jnp.inexact) else np.zeros(a.shape, dtype=jax.dtypes.float0)
 
 
-def _augmented_solve(system, leaves, treedef, p_static, active, with_x0, inputs, ts, x0, jumps, settings, throw):
+def _augmented_solve(system, leaves, p_rebuild, active, with_x0, inputs, ts, x0, jumps, settings, throw):
     """Integrate ``(z, Z)``: the scaled state and its sensitivities, one column of ``Z`` per
     element of the active parameter leaves and, with ``with_x0``, one per state. Returns the
     states and ``S_p = dx/dp``, ``S_x0 = dx/dx0`` at ``ts`` (columns last)."""
@@ -124,10 +139,7 @@ def _augmented_solve(system, leaves, treedef, p_static, active, with_x0, inputs,
     def rebuild(values, flat):
         """The parameters with the active leaves taken from one flat vector (the tangent
         directions are then one block, the columns of ``basis``)."""
-        vals = list(values)
-        for j, i in enumerate(active):
-            vals[i] = jnp.reshape(flat[offsets[j]:offsets[j + 1]], shapes[j])
-        return eqx.combine(jax.tree_util.tree_unflatten(treedef, vals), p_static)
+        return p_rebuild(values, [jnp.reshape(flat[offsets[j]:offsets[j + 1]], shapes[j]) for j in range(len(active))])
 
     act0 = jnp.concatenate([jnp.reshape(leaves[i], (-1,)) for i in active]) if active else jnp.zeros((0,))
     params = rebuild(leaves, act0)
@@ -168,24 +180,6 @@ def states_with_tangents(system, params, inputs, ts, x0, jumps, settings, throw)
 
 
 _tangent_states = jax.custom_jvp(_plain, nondiff_argnums=(0, 1, 2))
-
-
-def _active_leaves(primal, tangent):
-    """The array leaves of ``primal`` and of ``tangent``, the indices of those with a tangent
-    (inexact dtype, not a symbolic zero), and ``rebuild(leaves, values)``: ``primal`` with the
-    active leaves replaced by ``values``."""
-    dyn, rest = eqx.partition(primal, eqx.is_array)
-    leaves, treedef = jax.tree_util.tree_flatten(dyn)
-    d_leaves = treedef.flatten_up_to(tangent)
-    active = [i for i, d in enumerate(d_leaves) if not isinstance(d, SymbolicZero) and jnp.issubdtype(leaves[i].dtype, jnp.inexact)]
-
-    def rebuild(all_leaves, values):
-        vals = list(all_leaves)
-        for j, i in enumerate(active):
-            vals[i] = values[j]
-        return eqx.combine(jax.tree_util.tree_unflatten(treedef, vals), rest)
-
-    return leaves, d_leaves, active, rebuild
 
 
 def _tangent_states_jvp(system, throw, static, primals, tangents):
