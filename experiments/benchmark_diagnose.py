@@ -11,7 +11,7 @@ range (slide binding: 0.1 %, ``SEPARATE``), within its search range (:mod:`ident
 
 * jaxsv: :func:`identification.diagnose` ('no fault' and every single fault in one batch;
   slide binding, whose friction is stiff, in a batch of its own), timed after a first call that
-  compiles; the first call is shown too.
+  compiles, the median of three calls; the first call is shown too.
 * scipy: for each fault, ``least_squares(method="trf", jac="2-point", diff_step=1e-5)`` on the
   fault magnitude, bounded to the same range, driving the independent NumPy model
   (experiments/numpy_reference.py) with ``solve_ivp`` LSODA at rtol 1e-8 from its steady state
@@ -51,6 +51,7 @@ TRUE_FAULT = ("nozzle_clog_left", 0.2)
 TEMPERATURE_K = 273.15 + 50.0
 QUICK_FAULTS = ["nozzle_clog_left", "nozzle_clog_right", "orifice_clog_left", "feedback_spring_loss", "torque_motor_gain_loss",
                 "spool_edge_wear"]
+REPEATS = 3  # jaxsv diagnoses timed after compilation; the ratio takes their median
 LSODA = ("LSODA", 1e-8, 1e-5)  # method, rtol, diff_step (benchmark_fit's configuration b)
 
 
@@ -97,9 +98,12 @@ def main():
     t0 = time.perf_counter()
     diagnose(system, nominal, [exp], faults=faults)
     t_first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    d = diagnose(system, nominal, [exp], faults=faults)
-    t_jax = time.perf_counter() - t0
+    runs = []
+    for _ in range(REPEATS):  # a burst of load on this shared machine moves one 2 s run by 50 %
+        t0 = time.perf_counter()
+        d = diagnose(system, nominal, [exp], faults=faults)
+        runs.append(time.perf_counter() - t0)
+    t_jax = float(np.median(runs))
 
     t_scipy, rows = 0.0, {}
     for f in faults:
@@ -130,7 +134,8 @@ def main():
     ok = d.best.name == TRUE_FAULT[0] and best_scipy == TRUE_FAULT[0]
     print(f"   both find the true fault: {'yes' if ok else 'NO'}")
     print(f"\n   jaxsv diagnose, first call (compiling)   {t_first:8.1f} s")
-    print(f"   jaxsv diagnose, after compilation        {t_jax:8.1f} s   ({d.iterations} LM iterations over the batches)")
+    print(f"   jaxsv diagnose, after compilation        {t_jax:8.1f} s   (median of {', '.join(f'{r:.1f}' for r in runs)} s; "
+          f"{d.iterations} LM iterations over the batches)")
     print(f"   scipy least_squares loop                 {t_scipy:8.1f} s   ({sum(r[2] for r in rows.values())} simulations)")
     ratio = t_scipy / t_jax
     print(f"summary: {len(faults)} hypotheses in {t_jax:.1f} s after compilation (target < 30 s: {'met' if t_jax < 30 else 'NOT met'}); "

@@ -10,10 +10,11 @@ Solvers (``method=``):
   update; Jacobians by forward-mode autodiff through the simulation. Chosen by measurement:
   on this kind of problem Gauss-Newton-type steps reach the noise floor in ten-odd iterations,
   where first-order optimisers (Adam at 150 iterations) do not (shared/JAX_NOTES.md sec. 8).
-* ``"tr"``: Levenberg-Marquardt as a trust region in ``z`` (More & Sorensen's step on the
-  boundary; scipy ``least_squares``' radius rules: start at ``|z0|``, or 1 at ``z0 = 0``, or
-  the given ``radius``; a quarter of the step after a poor one, doubled after a good one on
-  the boundary). After a poor step it retreats to a quarter of it at once, where Nielsen's
+* ``"tr"``: Levenberg-Marquardt as a trust region ``|D p| <= radius`` (More & Sorensen's
+  step on the boundary; ``D`` the largest column norms of the Jacobian so far, MINPACK's
+  scaling; scipy ``least_squares``' radius rules: start at ``|D z0|``, or ``|D|`` at
+  ``z0 = 0``, or the given ``radius`` times ``|D|``; a quarter of the step after a poor one,
+  doubled after a good one on the boundary). After a poor step it retreats to a quarter of it at once, where Nielsen's
   damping takes several rejected steps and then crawls back (a wrong fault hypothesis, a
   large-residual problem whose first Gauss-Newton step overshoots into a rough region of the
   cost: armature spring, 7 against 13 trial steps); the diagnosis uses it.
@@ -463,7 +464,8 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
     hypothesis each. Levenberg-Marquardt with Nielsen's damping update and Marquardt's diagonal
     scaling (``"lm"``) or as a trust region (``"tr"``), Gauss-Newton with step halving, or
     optax's Adam / L-BFGS (not with ``aux``); see the module docstring. ``radius``: the first
-    trust radius of ``"tr"`` in ``z`` (default ``|z0|`` per row, 1 where that is 0).
+    trust radius of ``"tr"``, in ``z`` along every coordinate at once (times ``|D|``; default
+    ``|D z0|`` per row, ``|D|`` where that is 0).
     """
     Zc = np.asarray(Z, dtype=float)
     S, p = Zc.shape
@@ -473,8 +475,15 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
     cost = np.where(ok0, 0.5 * np.sum(R**2, axis=1), np.inf)
     lam = np.full(S, 1e-3)
     nu = np.full(S, 2.0)
-    radius = np.full(S, float(radius)) if radius is not None else np.linalg.norm(Zc, axis=1)
-    radius = np.where(radius > 0, radius, 1.0)
+    # "tr": the region |D p| <= radius, D the largest column norms of J so far (MINPACK's
+    # scaling: invariant to the units of each coordinate, as Marquardt's damping is)
+    dscale = np.linalg.norm(np.where(ok0[:, None, None], J, 0.0), axis=1)
+    dscale = np.where(dscale > 0, dscale, 1.0)
+    if radius is not None:
+        radius = float(radius) * np.linalg.norm(dscale, axis=1)
+    else:
+        radius = np.linalg.norm(dscale * Zc, axis=1)
+        radius = np.where(radius > 0, radius, np.linalg.norm(dscale, axis=1))
     done = ~ok0
     messages = ["maximum number of iterations" if ok else "cannot be evaluated at the start" for ok in ok0]
     history = [float(cost[0])]
@@ -491,10 +500,11 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
         g = np.einsum("snp,sn->sp", Jf, np.where(done[:, None], 0.0, R))
         if method == "tr":
             H = np.einsum("snp,snq->spq", Jf, Jf)
-            step = _trust_region_step(H, g, radius)
+            dscale = np.where(done[:, None], dscale, np.maximum(dscale, np.linalg.norm(Jf, axis=1)))
+            step = _trust_region_step(H / (dscale[:, :, None] * dscale[:, None, :]), g / dscale, radius) / dscale
             # the model's own minimum (inside the region) promises a relative reduction below
             # ftol: converged without trying it (saves each converging row's last evaluation)
-            model_min = np.linalg.norm(step, axis=1) < 0.99 * radius
+            model_min = np.linalg.norm(dscale * step, axis=1) < 0.99 * radius
             flat = ~done & model_min & (-(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
                                         <= ftol * cost)
             for k in np.flatnonzero(flat):
@@ -525,7 +535,7 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
             rho = np.where(pred > 0, (cost - ct) / np.where(pred > 0, pred, 1.0), -1.0)
             accept = (ct < cost) & ~done
             if method == "tr":  # scipy's update_tr_radius
-                length = np.linalg.norm(step, axis=1)
+                length = np.linalg.norm(dscale * step, axis=1)
                 radius = np.where(~done & (rho < 0.25), np.maximum(0.25 * length, 1e-300),
                                   np.where(~done & (rho > 0.75) & (length > 0.95 * radius), 2.0 * radius, radius))
             elif method == "lm":
