@@ -14,10 +14,11 @@ Solvers (``method=``):
   step on the boundary; ``D`` the largest column norms of the Jacobian so far, MINPACK's
   scaling; scipy ``least_squares``' radius rules: start at ``|D z0|``, or ``|D|`` at
   ``z0 = 0``, or the given ``radius`` times ``|D|``; a quarter of the step after a poor one,
-  doubled after a good one on the boundary). After a poor step it retreats to a quarter of it at once, where Nielsen's
-  damping takes several rejected steps and then crawls back (a wrong fault hypothesis, a
-  large-residual problem whose first Gauss-Newton step overshoots into a rough region of the
-  cost: armature spring, 7 against 13 trial steps); the diagnosis uses it.
+  doubled after a good one on the boundary). After a poor step it retreats to a quarter of
+  it at once, where Nielsen's damping takes several rejected steps and then crawls back (a
+  wrong fault hypothesis, a large-residual problem whose first Gauss-Newton step overshoots
+  into a rough region of the cost: armature spring, 7 against 13 trial steps); the
+  diagnosis uses it.
 * ``"gn"``: Gauss-Newton with step halving.
 * ``"adam"``, ``"lbfgs"``: optax optimisers on the cost (gradient ``J^T r``), for comparison
   and for very rough costs.
@@ -435,21 +436,26 @@ def _trust_region_step(H, g, radius):
     e = np.maximum(e, 0.0)
     a = np.einsum("spq,sp->sq", V, g)  # g in the eigenbasis
 
-    def length(lam):
+    def minus_step(lam):  # (H + lam I)^-1 g in the eigenbasis; 0 along directions without curvature or gradient
         den = e + lam[:, None]
-        return np.linalg.norm(np.divide(a, den, out=np.zeros_like(a), where=den > 0), axis=1)
+        return np.divide(a, den, out=np.zeros_like(a), where=den > 0)
 
-    gnorm = np.linalg.norm(g, axis=1)
+    def length(lam):
+        return np.linalg.norm(minus_step(lam), axis=1)
+
     inside = (e[:, 0] > 1e-12 * np.maximum(e[:, -1], 1e-300)) & (length(np.zeros(len(g))) <= radius)
-    hi = gnorm / radius
+    hi = np.linalg.norm(g, axis=1) / radius
     lo = np.maximum(hi - e[:, -1], 0.0)
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         long = length(mid) > radius
         lo, hi = np.where(long, mid, lo), np.where(long, hi, mid)
-    lam = np.where(inside, 0.0, hi)
-    den = e + lam[:, None]
-    return -np.einsum("spq,sq->sp", V, np.divide(a, den, out=np.zeros_like(a), where=den > 0))
+    return -np.einsum("spq,sq->sp", V, minus_step(np.where(inside, 0.0, hi)))
+
+
+def _predicted_reduction(step, g, H):
+    """Per row, the cost reduction the Gauss-Newton model promises for ``step``."""
+    return -(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
 
 
 def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int = 50, ftol: float = 1e-10,
@@ -498,15 +504,14 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
     for it in range(1, max_iterations + 1):
         Jf = np.where(done[:, None, None], 0.0, J)  # a stopped row (or one that never started) takes no step
         g = np.einsum("snp,sn->sp", Jf, np.where(done[:, None], 0.0, R))
+        H = np.einsum("snp,snq->spq", Jf, Jf)
         if method == "tr":
-            H = np.einsum("snp,snq->spq", Jf, Jf)
             dscale = np.where(done[:, None], dscale, np.maximum(dscale, np.linalg.norm(Jf, axis=1)))
             step = _trust_region_step(H / (dscale[:, :, None] * dscale[:, None, :]), g / dscale, radius) / dscale
             # the model's own minimum (inside the region) promises a relative reduction below
             # ftol: converged without trying it (saves each converging row's last evaluation)
             model_min = np.linalg.norm(dscale * step, axis=1) < 0.99 * radius
-            flat = ~done & model_min & (-(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
-                                        <= ftol * cost)
+            flat = ~done & model_min & (_predicted_reduction(step, g, H) <= ftol * cost)
             for k in np.flatnonzero(flat):
                 messages[k] = "cost change below ftol"
             done |= flat
@@ -514,7 +519,6 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
                 it -= 1  # nothing evaluated in this one
                 break
         elif method in ("lm", "gn"):
-            H = np.einsum("snp,snq->spq", Jf, Jf)
             diag = np.diagonal(H, axis1=1, axis2=2)
             d = np.maximum(diag, 1e-12 * np.max(diag, axis=1, keepdims=True))
             d = np.where(d > 0, d, 1.0)  # a coordinate without effect: its step is 0 (its gradient is)
@@ -531,7 +535,7 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
         Rt = np.asarray(_residuals(obj, jnp.asarray(Zt), aux, jnp.asarray(~done)))
         ct = np.where(np.all(np.isfinite(Rt), axis=1), 0.5 * np.sum(Rt**2, axis=1), np.inf)
         if method in ("lm", "tr", "gn"):
-            pred = -(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
+            pred = _predicted_reduction(step, g, H)
             rho = np.where(pred > 0, (cost - ct) / np.where(pred > 0, pred, 1.0), -1.0)
             accept = (ct < cost) & ~done
             if method == "tr":  # scipy's update_tr_radius

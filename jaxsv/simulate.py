@@ -219,10 +219,9 @@ def _integrate(system, params, inputs, ts, x0, jumps, settings, throw, adjoint=N
 @eqx.filter_jit
 def _solve(system, params, inputs, ts, x0, jumps, settings, throw):
     if settings.adjoint in ("sensitivity", "tangent"):
-        from .variational import states_with_sensitivities, states_with_tangents
+        from .variational import differentiable_states
 
-        solve = states_with_sensitivities if settings.adjoint == "sensitivity" else states_with_tangents
-        xs, result, num_steps, num_rejected = solve(system, params, inputs, ts, x0, jumps, settings, throw)
+        xs, result, num_steps, num_rejected = differentiable_states(system, params, inputs, ts, x0, jumps, settings, throw)
     else:
         xs, result, num_steps, num_rejected = _integrate(system, params, inputs, ts, x0, jumps, settings, throw, settings._adjoint())
     finite = jnp.all(jnp.isfinite(xs), axis=-1)

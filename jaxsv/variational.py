@@ -51,14 +51,16 @@ from jax.custom_derivatives import SymbolicZero
 
 from .simulate import _diffeqsolve, _integrate, _scaled_rhs
 
-__all__ = ["states_with_sensitivities", "states_with_tangents"]
+__all__ = ["differentiable_states"]
 
 
-def states_with_sensitivities(system, params, inputs, ts, x0, jumps, settings, throw):
+def differentiable_states(system, params, inputs, ts, x0, jumps, settings, throw):
     """States at ``ts``, result code and step counts, as ``simulate``'s plain solve, but
-    differentiable (both modes) through the variational equations; see the module docstring."""
+    differentiated through the variational equations in the form ``settings.adjoint`` names
+    (``"sensitivity"``: both modes; ``"tangent"``: forward mode); see the module docstring."""
     dynamic, static = eqx.partition((params, x0, inputs, ts, jumps, settings), eqx.is_array)
-    return _states(system, throw, static, dynamic)
+    form = {"sensitivity": _states, "tangent": _tangent_states}[settings.adjoint]
+    return form(system, throw, static, dynamic)
 
 
 def _plain(system, throw, static, dynamic):
@@ -170,13 +172,6 @@ def _augmented_solve(system, leaves, p_rebuild, active, with_x0, inputs, ts, x0,
     zs, Zs = sol.ys  # (T, n), (T, m, n)
     S = jnp.swapaxes(Zs, 1, 2) * scale[:, None]  # (T, n, m): d x_i / d column c
     return zs * scale, S[..., :k], S[..., k:], sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
-
-
-def states_with_tangents(system, params, inputs, ts, x0, jumps, settings, throw):
-    """As :func:`states_with_sensitivities`, differentiable in forward mode only, through the
-    tangent-linear model along each jvp direction (see the module docstring)."""
-    dynamic, static = eqx.partition((params, x0, inputs, ts, jumps, settings), eqx.is_array)
-    return _tangent_states(system, throw, static, dynamic)
 
 
 _tangent_states = jax.custom_jvp(_plain, nondiff_argnums=(0, 1, 2))
