@@ -47,6 +47,9 @@ _SOLVERS = {
 }
 
 
+_ADJOINTS = ("checkpoint", "discrete", "forward", "sensitivity", "tangent", "direct")
+
+
 class SimulationError(RuntimeError):
     """A solve that did not reach its final time, or produced non-finite states."""
 
@@ -66,12 +69,15 @@ class SolverSettings(eqx.Module):
         max_steps: cap on accepted plus rejected steps.
         adjoint: how derivatives through the solve are computed:
             ``"checkpoint"`` (reverse-mode autodiff through the solver: ``grad``, ``jacrev``,
-            optax); ``"forward"`` (forward-mode autodiff through the solver: ``jacfwd``,
+            optax); ``"discrete"`` (the discrete adjoint of the explicit solver's steps,
+            :mod:`jaxsv.discrete_adjoint`: the same gradient as ``"checkpoint"`` to rounding,
+            on CPU the fastest with respect to many parameters, under 2x a forward solve for
+            the closed loop's 81; reverse mode only, explicit solvers only, memory
+            ``max_steps`` x states); ``"forward"`` (forward-mode autodiff through the solver: ``jacfwd``,
             ``jvp``); ``"sensitivity"`` (the variational equations integrated alongside the
             state in one augmented solve, :mod:`jaxsv.variational`: ``jacfwd``, ``jvp`` and
-            ``grad``, with respect to parameters and ``x0`` only; on CPU the fastest
-            gradient with respect to many parameters, about as fast as ``"forward"`` for a
-            handful of directions); ``"tangent"`` (the tangent-linear model along each
+            ``grad``, with respect to parameters and ``x0`` only; about as fast as
+            ``"forward"`` for a handful of directions); ``"tangent"`` (the tangent-linear model along each
             ``jvp`` direction, under error control itself: forward mode only, one direction for
             the cost of ``"forward"``, and finite where the explicit solver's forward-mode
             derivative of a stiff friction grows without bound) or ``"direct"`` (both modes,
@@ -87,14 +93,14 @@ class SolverSettings(eqx.Module):
     icoeff: float = eqx.field(static=True, default=0.3)
     dtmax: float | None = eqx.field(static=True, default=None)
     max_steps: int = eqx.field(static=True, default=200_000)
-    adjoint: Literal["checkpoint", "forward", "sensitivity", "tangent", "direct"] = eqx.field(static=True, default="checkpoint")
+    adjoint: Literal["checkpoint", "discrete", "forward", "sensitivity", "tangent", "direct"] = eqx.field(static=True, default="checkpoint")
     checkpoints: int | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if self.solver is not None and self.solver not in _SOLVERS:
             raise ValueError(f"unknown solver {self.solver!r}; choose from {sorted(_SOLVERS)}")
-        if self.adjoint not in ("checkpoint", "forward", "sensitivity", "tangent", "direct"):
-            raise ValueError(f"adjoint must be 'checkpoint', 'forward', 'sensitivity', 'tangent' or 'direct', got {self.adjoint!r}")
+        if self.adjoint not in _ADJOINTS:
+            raise ValueError(f"adjoint must be one of {', '.join(map(repr, _ADJOINTS))}, got {self.adjoint!r}")
 
     def _adjoint(self):
         if self.adjoint == "forward":
@@ -188,9 +194,10 @@ def _scaled_rhs(system, scale, t, z, inputs, params):
     return system.rhs(t, z * scale, {k: s(t) for k, s in inputs.items()}, params) / scale
 
 
-def _diffeqsolve(field, y0, args, ts, jumps, settings, throw, *, adjoint=None, norm=None):
-    """``field`` integrated from ``ts[0]`` to ``ts[-1]`` and saved at ``ts`` with the settings'
-    solver and step-size controller (the one call shared by plain and augmented solves)."""
+def _diffeqsolve(field, y0, args, ts, jumps, settings, throw, *, adjoint=None, norm=None, saveat=None):
+    """``field`` integrated from ``ts[0]`` to ``ts[-1]`` and saved at ``ts`` (or as ``saveat``
+    says) with the settings' solver and step-size controller (the one call shared by plain,
+    augmented and recorded solves)."""
     return diffrax.diffeqsolve(
         diffrax.ODETerm(field),
         _SOLVERS[settings.solver](),
@@ -199,7 +206,7 @@ def _diffeqsolve(field, y0, args, ts, jumps, settings, throw, *, adjoint=None, n
         dt0=None,
         y0=y0,
         args=args,
-        saveat=diffrax.SaveAt(ts=ts),
+        saveat=diffrax.SaveAt(ts=ts) if saveat is None else saveat,
         stepsize_controller=_controller(settings, jumps, norm),
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         max_steps=settings.max_steps,
@@ -222,6 +229,10 @@ def _solve(system, params, inputs, ts, x0, jumps, settings, throw):
         from .variational import differentiable_states
 
         xs, result, num_steps, num_rejected = differentiable_states(system, params, inputs, ts, x0, jumps, settings, throw)
+    elif settings.adjoint == "discrete":
+        from .discrete_adjoint import adjoint_states
+
+        xs, result, num_steps, num_rejected = adjoint_states(system, params, inputs, ts, x0, jumps, settings, throw)
     else:
         xs, result, num_steps, num_rejected = _integrate(system, params, inputs, ts, x0, jumps, settings, throw, settings._adjoint())
     finite = jnp.all(jnp.isfinite(xs), axis=-1)

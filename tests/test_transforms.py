@@ -59,10 +59,11 @@ def fd_gradient(moog31, closed_loop):
     return theta, np.array(g)
 
 
-@pytest.mark.parametrize("mode", ["forward", "checkpoint", "sensitivity"])
+@pytest.mark.parametrize("mode", ["forward", "checkpoint", "sensitivity", "discrete"])
 def test_gradients_match_finite_differences(moog31, closed_loop, fd_gradient, mode):
     """Forward mode by jacfwd; reverse mode by grad (for "sensitivity": the transpose of its
-    forward sensitivities)."""
+    forward sensitivities; "discrete": the adjoint of the steps, across the step input's jump
+    time, where the solver restarts)."""
     theta, g_fd = fd_gradient
     settings = jaxsv.SolverSettings(rtol=1e-10, atol=1e-12, adjoint=mode)
     # the exact derivative of the discrete solution (step sizes held fixed, as diffrax does)
@@ -111,6 +112,39 @@ def test_variational_equations_refuse_derivatives_of_the_input(moog31, open_loop
 
     with pytest.raises(ValueError, match="parameters and x0 only"):
         jax.grad(final_spool)(2.5)
+
+
+def test_discrete_adjoint_equals_reverse_mode_through_the_solver_in_a_batch(moog31, open_loop):
+    """adjoint="discrete" against autodiff through diffrax's steps, vmapped over two parameter
+    sets (each its own step sequence): the derivatives with respect to a parameter, the input's
+    amplitude and x0 agree to rounding, as the same derivative of the same discrete solution."""
+    ts = jnp.linspace(0.0, 4e-3, 17)
+
+    def loss(kf, amplitude, x0, adjoint):
+        p = P.replace(moog31, "feedback_spring.Kf", kf)
+        settings = jaxsv.SolverSettings(rtol=1e-8, atol=1e-10, adjoint=adjoint, max_steps=20_000)
+        r = jaxsv.simulate(open_loop, p, Step(amplitude, start=1e-3), ts, x0=x0, settings=settings)
+        return jnp.sum((r["x_v"] / 1e-5) ** 2) + jnp.sum((r["P1"] / 1e6) ** 2)
+
+    kf, amplitude = jnp.array([2500.0, 1500.0]), jnp.array([2.5, 1.0])
+    x0 = jnp.stack([open_loop.initial_state(moog31)] * 2)
+    grads = {a: jax.jit(jax.vmap(jax.grad(lambda k, u, x, a=a: loss(k, u, x, a), argnums=(0, 1, 2))))(kf, amplitude, x0)
+             for a in ("discrete", "checkpoint")}
+    for g, ref in zip(grads["discrete"], grads["checkpoint"]):
+        assert float(jnp.max(jnp.abs(ref))) > 0
+        np.testing.assert_allclose(g, ref, rtol=1e-9, atol=1e-9 * float(jnp.max(jnp.abs(ref))))
+    assert float(jnp.abs(grads["discrete"][0][0] / grads["discrete"][0][1] - 1)) > 0.1  # two different problems
+
+
+def test_discrete_adjoint_refuses_what_it_cannot_differentiate(moog31, open_loop):
+    def final_spool(t_end, solver):
+        settings = jaxsv.SolverSettings(solver=solver, adjoint="discrete")
+        return jaxsv.simulate(open_loop, moog31, Step(2.5, start=1e-3), jnp.stack([0.0, t_end]), settings=settings)["x_v"][-1]
+
+    with pytest.raises(ValueError, match="explicit Runge-Kutta solver"):
+        jax.grad(final_spool)(0.01, "kvaerno5")
+    with pytest.raises(ValueError, match="not the output times"):
+        jax.grad(final_spool)(0.01, "tsit5")
 
 
 def test_tangent_linear_model_stays_accurate_through_stiff_coulomb_friction(moog31):
