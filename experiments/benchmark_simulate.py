@@ -9,8 +9,9 @@ Prints, side by side:
    over a random subset, scaled to the whole batch;
 3. compile times;
 4. the cost of one gradient of a loss with respect to every physical parameter, relative to
-   one forward solve: reverse mode through the solver (two checkpoint settings) and the
-   variational equations integrated beside the state (``adjoint="sensitivity"``).
+   one forward solve: reverse mode through the solver (two checkpoint settings), the
+   variational equations integrated beside the state (``adjoint="sensitivity"``) and the
+   discrete adjoint of the recorded steps (``adjoint="discrete"``).
 
 "Equal accuracy": every method is measured against a tight reference (Radau, rtol 1e-10) on the
 scaled states; each scipy method runs at the loosest tolerance (of 1e-4 ... 1e-9) whose error
@@ -145,7 +146,8 @@ def main():
 
     configurations = (("reverse mode, checkpoints=diffrax default", jaxsv.SolverSettings()),
                       ("reverse mode, checkpoints=4096", jaxsv.SolverSettings(checkpoints=4096)),
-                      ("variational equations (adjoint=sensitivity)", jaxsv.SolverSettings(adjoint="sensitivity")))
+                      ("variational equations (adjoint=sensitivity)", jaxsv.SolverSettings(adjoint="sensitivity")),
+                      ("discrete adjoint (adjoint=discrete)", jaxsv.SolverSettings(adjoint="discrete")))
     fns = {"forward solve + loss": jax.jit(lambda th: loss(th, jaxsv.SolverSettings()))}
     fns.update({label: jax.jit(jax.grad(lambda th, st=st: loss(th, st))) for label, st in configurations})
     values = {label: jax.block_until_ready(f(theta0)) for label, f in fns.items()}  # compile

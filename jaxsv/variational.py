@@ -15,8 +15,9 @@ state and within 7e-8 of each column's largest entry from an operating point at 
 (the tests check both against finite differences). Here the tangent directions are one
 vectorised block of the state instead of tangents carried through the solver's step
 machinery: for a gradient with respect to all 81 parameters of the closed loop, 5-7 forward
-solves against 7-12 for reverse mode over runs (README "Benchmark"); for a handful of
-directions it costs about what ``adjoint="forward"`` costs.
+solves against 7-12 for reverse mode through the solver over runs (the discrete adjoint,
+``adjoint="discrete"``, is cheaper still; README "Benchmark"); for a handful of directions it
+costs about what ``adjoint="forward"`` costs.
 
 Two ``jax.custom_jvp`` forms of the state trajectory:
 
