@@ -19,7 +19,7 @@ is no larger than jaxsv's at its default tolerance. The last line is the headlin
 batch's time per simulation against the fastest scipy method's.
 
     python -m experiments.benchmark_simulate            # 1000 variants, 50 in the scipy loop
-    python -m experiments.benchmark_simulate --quick    # 200 variants, 10 in the loop (< 2 min)
+    python -m experiments.benchmark_simulate --quick    # 200 variants, 10 in the loop, 2 gradient forms (< 2 min)
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def scipy_solve(params, method, rtol):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="200 variants, 10 in the scipy loop (under two minutes)")
+    ap.add_argument("--quick", action="store_true", help="200 variants, 10 in the scipy loop, two gradient forms (under two minutes)")
     ap.add_argument("--batch", type=int, default=None, help="number of variants [1000, quick 200]")
     ap.add_argument("--loop", type=int, default=None, help="variants in the scipy loop [50, quick 10]")
     a = ap.parse_args()
@@ -148,6 +148,8 @@ def main():
                       ("reverse mode, checkpoints=4096", jaxsv.SolverSettings(checkpoints=4096)),
                       ("variational equations (adjoint=sensitivity)", jaxsv.SolverSettings(adjoint="sensitivity")),
                       ("discrete adjoint (adjoint=discrete)", jaxsv.SolverSettings(adjoint="discrete")))
+    if a.quick:  # the reference and the fastest: two compilations fewer
+        configurations = configurations[:1] + configurations[-1:]
     fns = {"forward solve + loss": jax.jit(lambda th: loss(th, jaxsv.SolverSettings()))}
     fns.update({label: jax.jit(jax.grad(lambda th, st=st: loss(th, st))) for label, st in configurations})
     values = {label: jax.block_until_ready(f(theta0)) for label, f in fns.items()}  # compile
