@@ -4,31 +4,31 @@ steps at once: ``SolverSettings(adjoint="discrete")``.
 The forward pass is the plain solve, which also records its accepted steps ``(t_n, z_n)``. The
 discrete solution is the composition of the step maps ``z_{n+1} = Phi_n(z_n, theta)`` (theta:
 the parameters and the input signals' parameters), and the outputs are the solver's dense
-interpolants ``z(t_j) = I_j(z_{n(j)}, theta)``. Its exact vector-Jacobian product, the discrete
-adjoint (Hager, "Runge-Kutta methods in optimal control and the transformed adjoint system",
-Numer. Math. 87, 2000; Sandu, "On the properties of Runge-Kutta discrete adjoints", ICCS 2006)::
+interpolants ``z(t_j) = I(z_n, z_{n+1}, k_n; t_j)`` of the step ``n`` that holds ``t_j``. Its
+exact vector-Jacobian product, the discrete adjoint (Hager, "Runge-Kutta methods in optimal
+control and the transformed adjoint system", Numer. Math. 87, 2000; Sandu, "On the properties
+of Runge-Kutta discrete adjoints", ICCS 2006): with stages ``z_i = z_n + sum_j a_ij k_j``,
+``k_i = h f(t_i, z_i)``, ``J_i = df/dz`` there, and the outputs' cotangents ``g_j`` pulled back
+through their interpolants onto the step's start, end and stage increments (the seeds
+``s0_n``, ``s1_n``, ``sk_in``)::
 
-    lambda_N = 0,    lambda_n = A_n^T lambda_{n+1} + c_n,    A_n = d Phi_n / d z_n
-    d L / d theta = sum_n (d Phi_n / d theta)^T lambda_{n+1} + sum_j (d I_j / d theta)^T g_j
-
-with ``g_j`` the outputs' cotangents and ``c_n = sum_j (d I_j / d z_n)^T g_j`` over the outputs
-inside step ``n``. Inside a step, with stages ``z_i = z_n + sum_j a_ij k_j``, ``k_i = h f(t_i,
-z_i)`` and ``J_i = df/dz`` there::
-
-    A_n = I + sum_i b_i dk_i,    dk_i = h J_i (I + sum_j a_ij dk_j)
-    kbar_i = b_i lambda_{n+1} + sum_{m>i} a_mi h J_m^T kbar_m,    theta: sum_i (df_i/dtheta)^T h kbar_i
+    dk_i = h J_i (I + sum_j a_ij dk_j),    A_n = I + sum_i b_i dk_i        (= d z_{n+1} / d z_n)
+    lambda_N = 0,    lambda_n = A_n^T (lambda_{n+1} + s1_n) + s0_n + sum_i dk_i^T sk_in
+    kbar_i = b_i (lambda_{n+1} + s1_n) + sk_in + sum_{m>i} a_mi h J_m^T kbar_m
+    d L / d theta = sum_n sum_i (d f / d theta at stage i)^T h kbar_i
 
 Step sizes are held fixed, as diffrax holds them, so this is the gradient that
-``adjoint="checkpoint"`` computes (equal to rounding, 1e-13; tested).
+``adjoint="checkpoint"`` computes (equal to rounding; tested).
 
 Why it is faster on CPU: reverse mode through the solver takes one step's vector-Jacobian
 product at a time, a few hundred small kernels per stage (README "Benchmark"). Here the steps
 are processed in blocks of ``_BLOCK``: the stage points of the whole block, the field's
 Jacobians ``J_i`` at all of them by one ``vmap`` of ``jacfwd`` (state directions only), the
-matrices ``A_n``, then, once the block's ``lambda`` are known, the parameters' cotangents by one
-vector-Jacobian product of the field over all its stage points (summed where the parameters
-enter, so their derived quantities are differentiated once, not per point). Only the recursion
-for ``lambda`` is sequential: one small matrix-vector product per step.
+matrices ``dk_i`` and ``A_n``, the seeds of the block's outputs; then the sequential part, one
+small matrix-vector product per step for ``lambda``; then, vectorised again, the stage
+cotangents and the parameters' cotangents by one vector-Jacobian product of the field over all
+the block's stage points (summed where the parameters enter, so their derived quantities are
+differentiated once, not per point).
 
 Limits: explicit Runge-Kutta solvers (``tsit5``, ``dopri5``, ``dopri8``, ``heun``); reverse
 mode only (``grad``, ``vjp``, ``jacrev``; JAX refuses ``jvp`` of a ``jax.custom_vjp``), with
@@ -114,45 +114,36 @@ def _bwd(system, throw, static, res, cts):
     scale = jax.lax.stop_gradient(system.state_scales(params))
     solver = _SOLVERS[settings.solver]()
     a, b, c, n_stages = _tableau(solver.tableau)
-    n_for_step = int(np.flatnonzero(b)[-1]) + 1  # the last stage of an FSAL pair only serves the dense output
 
     def field(t, z, d):
         p, _, u, *_ = eqx.combine(d, nondiff, static)
         return _scaled_rhs(system, scale, t, z, u, p)
 
-    def stages(t0, t1, z0, d, count):
-        """The step from ``(t0, z0)`` to ``t1`` as the solver takes it: ``z1``, the first
-        ``count`` stage increments ``k_i = h f(t_i, z_i)`` (diffrax's dense-output convention)
-        and the stage points ``t_i = t0 + c_i h``, ``z_i = z0 + sum_j a_ij k_j``. A loop over
-        the stages, so the vector field is traced once."""
+    def stages(t0, t1, z0):
+        """The step from ``(t0, z0)`` to ``t1`` as the solver takes it: the stage increments
+        ``k_i = h f(t_i, z_i)`` (diffrax's dense-output convention) at the stage points
+        ``t_i = t0 + c_i h``, ``z_i = z0 + sum_j a_ij k_j``. A loop over the stages, so the
+        vector field is traced once."""
         h = t1 - t0
 
         def stage(ks, row):
             i, a_i, c_i = row
             t_i, z_i = t0 + c_i * h, z0 + a_i @ ks
-            return ks.at[i].set(h * field(t_i, z_i, d)), (t_i, z_i)
+            return ks.at[i].set(h * field(t_i, z_i, diff)), (t_i, z_i)
 
-        rows = (jnp.arange(count), jnp.asarray(a[:count, :count]), jnp.asarray(c[:count]))
-        ks, (t_i, z_i) = jax.lax.scan(stage, jnp.zeros((count, z0.shape[0])), rows)
-        return z0 + b[:count] @ ks, ks, t_i, z_i
+        rows = (jnp.arange(n_stages), jnp.asarray(a), jnp.asarray(c))
+        ks, (t_i, z_i) = jax.lax.scan(stage, jnp.zeros((n_stages, z0.shape[0])), rows)
+        return ks, t_i, z_i
 
-    def dense(t0, t1, z0, d, t):
-        z1, ks, _, _ = stages(t0, t1, z0, d, n_stages)
+    def interpolant(t0, t1, z0, z1, ks, t):
         return solver.interpolation_cls(t0=t0, t1=t1, y0=z0, y1=z1, k=ks).evaluate(t)
 
     n_max = z_rec.shape[0] - 1
     n = z_rec.shape[1]
     t_start = t_rec[:-1]  # diffrax records each step's successor's start
     t_end = jax.vmap(lambda t: _step_end(t, jumps))(t_rec[1:])
-
-    # the outputs: each in the step that ends at or after it
     g = ct_xs * scale  # cotangent of the scaled states at ts
-    s_out = jnp.clip(jnp.searchsorted(t_end, ts, side="left"), 0, jnp.maximum(n_acc - 1, 0))
-    _, out_vjp = jax.vjp(lambda z, d: jax.vmap(dense, in_axes=(0, 0, 0, None, 0))(t_start[s_out], t_end[s_out], z, d, ts),
-                         z_rec[s_out], diff)
-    zbar_out, dbar = out_vjp(g)
-
-    points = jax.vmap(lambda t0, t1, z0: stages(t0, t1, z0, diff, n_for_step)[2:])
+    s_out = jnp.clip(jnp.searchsorted(t_end, ts, side="left"), 0, jnp.maximum(n_acc - 1, 0))  # each output's step
     jac_at = jax.vmap(jax.jacfwd(field, argnums=1), in_axes=(0, 0, None))
     fields_at = jax.vmap(field, in_axes=(0, 0, None))
     eye = jnp.eye(n)
@@ -166,28 +157,39 @@ def _bwd(system, throw, static, res, cts):
         h = jnp.where(valid, t_end[safe] - t0s, 0.0)  # h = 0: an identity step, no cotangent
         z0s = jnp.where(valid[:, None], z_rec[safe], z_rec[0])
         # the stage points and the vector field's Jacobians there, all stages of the block at once
-        tq, zq = points(t0s, t0s + h, z0s)
-        J = jac_at(tq.reshape(-1), zq.reshape(-1, n), diff).reshape(_BLOCK, n_for_step, n, n)
-        # the step Jacobians A = I + sum_i b_i dk_i/dz0, dk_i/dz0 = h J_i (I + sum_j a_ij dk_j/dz0)
+        ks, tq, zq = jax.vmap(stages)(t0s, t0s + h, z0s)
+        z1s = z0s + jnp.einsum("i,bin->bn", b, ks)
+        J = jac_at(tq.reshape(-1), zq.reshape(-1, n), diff).reshape(_BLOCK, n_stages, n, n)
+        # dk_i/dz0 = h J_i (I + sum_j a_ij dk_j/dz0); the step's Jacobian A = I + sum_i b_i dk_i/dz0
         dk = []
-        for i in range(n_for_step):
+        for i in range(n_stages):
             inner = eye + sum(a[i, j] * dk[j] for j in range(i) if a[i, j] != 0)
             dk.append(h[:, None, None] * (J[:, i] @ inner))
-        A = eye + sum(b[i] * dk[i] for i in range(n_for_step) if b[i] != 0)
+        A = eye + sum(b[i] * dk[i] for i in range(n_stages) if b[i] != 0)
+        # the outputs inside the block's steps: their interpolants' cotangents on the step's
+        # start, end and stage increments
         local = jnp.where((s_out >= k * _BLOCK) & (s_out < (k + 1) * _BLOCK), s_out - k * _BLOCK, _BLOCK)
-        c_out = jnp.zeros((_BLOCK, n)).at[local].add(zbar_out, mode="drop")
+        at = jnp.minimum(local, _BLOCK - 1)
+        _, interp_vjp = jax.vjp(jax.vmap(interpolant), t0s[at], t0s[at] + h[at], z0s[at], z1s[at], ks[at], ts)
+        _, _, z0bar, z1bar, kseed, _ = interp_vjp(jnp.where((local < _BLOCK)[:, None], g, 0.0))
+        z0seed = jnp.zeros((_BLOCK, n)).at[local].add(z0bar, mode="drop")
+        z1seed = jnp.zeros((_BLOCK, n)).at[local].add(z1bar, mode="drop")
+        kseed = jnp.zeros((_BLOCK, n_stages, n)).at[local].add(kseed, mode="drop")
+        c_n = z0seed + sum(jnp.einsum("bji,bj->bi", dk[i], kseed[:, i]) for i in range(n_stages))
 
-        def back(lam_next, a_c):
-            a_n, c_n = a_c
-            return a_n.T @ lam_next + c_n, lam_next
+        def back(lam_next, step):
+            a_n, c, z1_seed = step
+            lam_next = lam_next + z1_seed  # the step's own outputs use its end too
+            return a_n.T @ lam_next + c, lam_next
 
-        lam, lam_next = jax.lax.scan(back, lam, (A, c_out), reverse=True)
+        lam, lam_next = jax.lax.scan(back, lam, (A, c_n, z1seed), reverse=True)
         # the stage cotangents (Sandu's adjoint Runge-Kutta stages), then the parameters'
         # cotangents by one vector-Jacobian product of the field at every stage point
         lam_next = jnp.where(valid[:, None], lam_next, 0.0)
-        kbar, zbar = [None] * n_for_step, [None] * n_for_step
-        for i in reversed(range(n_for_step)):
-            kbar[i] = b[i] * lam_next + sum(a[m, i] * zbar[m] for m in range(i + 1, n_for_step) if a[m, i] != 0)
+        kbar, zbar = [None] * n_stages, [None] * n_stages
+        for i in reversed(range(n_stages)):
+            later = sum(a[m, i] * zbar[m] for m in range(i + 1, n_stages) if a[m, i] != 0)
+            kbar[i] = b[i] * lam_next + kseed[:, i] + later
             zbar[i] = h[:, None] * jnp.einsum("bji,bj->bi", J[:, i], kbar[i])
         fbar = h[:, None, None] * jnp.stack(kbar, axis=1)
         (contrib,) = jax.vjp(lambda d: fields_at(tq.reshape(-1), zq.reshape(-1, n), d), diff)[1](fbar.reshape(-1, n))
@@ -195,8 +197,7 @@ def _bwd(system, throw, static, res, cts):
         return k - 1, lam, acc
 
     n_blocks = (n_acc + _BLOCK - 1) // _BLOCK
-    _, lam0, dbar_steps = jax.lax.while_loop(lambda c: c[0] >= 0, block, (n_blocks - 1, jnp.zeros_like(z_rec[0]), zero))
-    dbar = jax.tree_util.tree_map(jnp.add, dbar, dbar_steps)
+    _, lam0, dbar = jax.lax.while_loop(lambda c: c[0] >= 0, block, (n_blocks - 1, jnp.zeros_like(z_rec[0]), zero))
 
     # the initial state: x0 given, or the rest state of the parameters
     if x0 is None:
