@@ -171,16 +171,16 @@ def _bwd(system, throw, static, res, cts):
         local = jnp.where((s_out >= k * _BLOCK) & (s_out < (k + 1) * _BLOCK), s_out - k * _BLOCK, _BLOCK)
         at = jnp.minimum(local, _BLOCK - 1)
         _, interp_vjp = jax.vjp(jax.vmap(interpolant), t0s[at], t0s[at] + h[at], z0s[at], z1s[at], ks[at], ts)
-        _, _, z0bar, z1bar, kseed, _ = interp_vjp(jnp.where((local < _BLOCK)[:, None], g, 0.0))
+        _, _, z0bar, z1bar, kbar_out, _ = interp_vjp(jnp.where((local < _BLOCK)[:, None], g, 0.0))
         z0seed = jnp.zeros((_BLOCK, n)).at[local].add(z0bar, mode="drop")
         z1seed = jnp.zeros((_BLOCK, n)).at[local].add(z1bar, mode="drop")
-        kseed = jnp.zeros((_BLOCK, n_stages, n)).at[local].add(kseed, mode="drop")
+        kseed = jnp.zeros((_BLOCK, n_stages, n)).at[local].add(kbar_out, mode="drop")
         c_n = z0seed + sum(jnp.einsum("bji,bj->bi", dk[i], kseed[:, i]) for i in range(n_stages))
 
-        def back(lam_next, step):
-            a_n, c, z1_seed = step
+        def back(lam_next, per_step):
+            a_n, c_step, z1_seed = per_step
             lam_next = lam_next + z1_seed  # the step's own outputs use its end too
-            return a_n.T @ lam_next + c, lam_next
+            return a_n.T @ lam_next + c_step, lam_next
 
         lam, lam_next = jax.lax.scan(back, lam, (A, c_n, z1seed), reverse=True)
         # the stage cotangents (Sandu's adjoint Runge-Kutta stages), then the parameters'
