@@ -47,7 +47,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
-from .simulate import _SOLVERS, _diffeqsolve, _integrate, _scaled_rhs
+from .simulate import _SOLVERS, _scaled_rhs, _scaled_solve
+from .variational import _plain, _zero_tangent
 
 __all__ = ["adjoint_states"]
 
@@ -67,11 +68,6 @@ def adjoint_states(system, params, inputs, ts, x0, jumps, settings, throw):
     return _states(system, throw, static, dynamic)
 
 
-def _plain(system, throw, static, dynamic):
-    params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
-    return _integrate(system, params, inputs, ts, x0, jumps, settings, throw)
-
-
 _states = jax.custom_vjp(_plain, nondiff_argnums=(0, 1, 2))
 
 
@@ -83,11 +79,8 @@ def _fwd(system, throw, static, dynamic):
         raise ValueError("SolverSettings(adjoint='discrete') differentiates with respect to the parameters, x0 and the "
                          "inputs' parameters, not the output times: use adjoint='checkpoint'")
     params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
-    scale = jax.lax.stop_gradient(system.state_scales(params))
-    z0 = (system.initial_state(params) if x0 is None else x0) / scale
     saveat = diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t0=True, steps=True)])
-    sol = _diffeqsolve(lambda t, z, args: _scaled_rhs(system, scale, t, z, *args), z0, (inputs, params), ts, jumps,
-                       settings, throw, saveat=saveat)
+    sol, scale = _scaled_solve(system, params, inputs, ts, x0, jumps, settings, throw, saveat=saveat)
     zs, t_rec, z_rec = sol.ys[0], sol.ts[1], sol.ys[1]
     out = (zs * scale, sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"])
     return out, (dynamic, t_rec, z_rec, sol.stats["num_accepted_steps"])
@@ -221,8 +214,7 @@ def _tableau(tableau):
 
 def _with_float0(diff_cotangent, nondiff):
     """The cotangent of the whole dynamic tree: float0 zeros for its non-float leaves."""
-    zeros = jax.tree_util.tree_map(lambda a: np.zeros(jnp.shape(a), dtype=jax.dtypes.float0), nondiff)
-    return eqx.combine(diff_cotangent, zeros)
+    return eqx.combine(diff_cotangent, jax.tree_util.tree_map(_zero_tangent, nondiff))
 
 
 _states.defvjp(_fwd, _bwd, symbolic_zeros=True)

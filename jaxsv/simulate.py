@@ -214,12 +214,19 @@ def _diffeqsolve(field, y0, args, ts, jumps, settings, throw, *, adjoint=None, n
     )
 
 
-def _integrate(system, params, inputs, ts, x0, jumps, settings, throw, adjoint=None):
-    """States at ``ts`` (unscaled), the diffrax result code, accepted+rejected and rejected steps."""
+def _scaled_solve(system, params, inputs, ts, x0, jumps, settings, throw, *, adjoint=None, saveat=None):
+    """The diffrax solution on the scaled states from ``x0`` (default: the rest state), and the
+    scales (held constant under differentiation)."""
     scale = jax.lax.stop_gradient(system.state_scales(params))
     x0 = system.initial_state(params) if x0 is None else x0
     sol = _diffeqsolve(lambda t, z, args: _scaled_rhs(system, scale, t, z, *args), x0 / scale, (inputs, params), ts, jumps,
-                       settings, throw, adjoint=adjoint)
+                       settings, throw, adjoint=adjoint, saveat=saveat)
+    return sol, scale
+
+
+def _integrate(system, params, inputs, ts, x0, jumps, settings, throw, adjoint=None):
+    """States at ``ts`` (unscaled), the diffrax result code, accepted+rejected and rejected steps."""
+    sol, scale = _scaled_solve(system, params, inputs, ts, x0, jumps, settings, throw, adjoint=adjoint)
     return sol.ys * scale, sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
 
 
