@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-from jaxsv.cli.common import EXIT_FAILED, InputError, add_params_and_faults, add_system_options, build_system, load_faulted
+from jaxsv.cli.common import (
+    Failed,
+    InputError,
+    add_params_and_faults,
+    add_system_options,
+    build_system,
+    check_outputs,
+    load_faulted,
+    positive_float,
+    positive_int,
+    say,
+)
 
 from . import fit as fitcli
 from .inspect import pairs
@@ -50,9 +60,9 @@ def add_parser(sub) -> dict:
                    help="normal variation: a parameter's 95 %% envelope in SI, e.g. supply.temperature=283:353 (repeatable)")
     d.add_argument("--criterion", choices=["bic", "aic"], default="bic", help="[bic]")
     d.add_argument("--priors", choices=["uniform", "fmea"], default="uniform", help="prior probabilities of the hypotheses [uniform]")
-    d.add_argument("--exposure-hours", type=float, default=1000.0, metavar="H", help="--priors fmea: operating hours since the last check [1000]")
+    d.add_argument("--exposure-hours", type=positive_float, default=1000.0, metavar="H", help="--priors fmea: operating hours since the last check [1000]")
     fitcli.add_data_options(d)
-    d.add_argument("--top", type=int, default=8, metavar="N", help="hypotheses printed [8]")
+    d.add_argument("--top", type=positive_int, default=8, metavar="N", help="hypotheses printed [8]")
     d.add_argument("--out", type=Path, default=Path("diagnosis"), metavar="DIR", help=f"folder for {', '.join(OUT_FILES)} [diagnosis]")
     d.add_argument("--overwrite", action="store_true", help="replace files already in --out")
     return {"diagnose": run_diagnose}
@@ -76,23 +86,25 @@ def run_diagnose(a) -> int:
     from ..plots import plot_fit
     from ..readers import BenchDataError
 
+    fitcli.check_noise(a.noise)
+    check_outputs(folders={"--out": (a.out, OUT_FILES)}, overwrite=a.overwrite)  # before any work and any file
     params = load_faulted(a)
     system, drive, _, const = build_system(a)
     faults = None if a.faults is None else [f.strip() for f in a.faults.split(",") if f.strip()]
     nuisance = _nuisance(a) or None
-    a.out.mkdir(parents=True, exist_ok=True)
-    paths = [check_writable(a.out / n, a.overwrite) for n in OUT_FILES]
     try:
         experiments, _ = fitcli.build_experiments(a, system, drive, const)
     except BenchDataError as e:
-        raise InputError(str(e)) from None
-    print(f"diagnosing {len(experiments)} experiment(s), {sum(e.size for e in experiments)} residuals", file=sys.stderr)
+        raise fitcli.bench_error(e) from None
+    say(f"diagnosing {len(experiments)} experiment(s), {sum(e.size for e in experiments)} residuals; compiling the batched "
+        "fits takes one to two minutes before the ranking")
     try:
         d = diagnose(system, params, experiments, faults=faults, pairs=a.pairs, nuisance=nuisance, criterion=a.criterion,
                      priors=None if a.priors == "uniform" else a.priors, exposure_hours=a.exposure_hours)
     except FitError as e:
-        print(f"jaxsv: error: {e}", file=sys.stderr)
-        return EXIT_FAILED
+        raise Failed(str(e)) from None
+    a.out.mkdir(parents=True, exist_ok=True)
+    paths = [check_writable(a.out / n, a.overwrite) for n in OUT_FILES]
     report = d.report(top=a.top)
     paths[0].write_text(f"jaxsv diagnose {' '.join(a.data)} --params {a.params}\n\n{report}\n")
     d.save_json(paths[1], overwrite=a.overwrite)

@@ -7,7 +7,21 @@ import re
 import sys
 from pathlib import Path
 
-from jaxsv.cli.common import EXIT_FAILED, InputError, add_params_and_faults, add_system_options, build_system, load_faulted
+from jaxsv.cli.common import (
+    EXIT_FAILED,
+    Failed,
+    InputError,
+    add_params_and_faults,
+    add_system_options,
+    build_system,
+    check_outputs,
+    deprecated,
+    finished,
+    load_faulted,
+    nonnegative_int,
+    positive_int,
+    say,
+)
 
 from .inspect import pairs
 
@@ -53,20 +67,21 @@ def add_parser(sub) -> dict:
     add_data_options(f)
     f.add_argument("--method", choices=["lm", "tr", "gn", "adam", "lbfgs"], default="lm",
                    help="optimiser: Levenberg-Marquardt (lm), as a trust region (tr), Gauss-Newton (gn), adam, lbfgs [lm]")
-    f.add_argument("--starts", type=int, default=0, metavar="N", help="extra random starts within the bounds, vmapped [0]")
+    f.add_argument("--starts", type=nonnegative_int, default=0, metavar="N", help="extra random starts within the bounds, vmapped [0]")
     f.add_argument("--robust", choices=["cauchy", "huber"], default=None, help="robust loss against outliers [least squares]")
-    f.add_argument("--max-iterations", type=int, default=100, metavar="N", help="[100]")
+    f.add_argument("--max-iterations", type=positive_int, default=100, metavar="N", help="[100]")
     f.add_argument("--out", type=Path, default=Path("fit"), metavar="DIR", help=f"folder for {', '.join(OUT_FILES)} [fit]")
     f.add_argument("--overwrite", action="store_true", help="replace files already in --out")
-    f.add_argument("--quiet", action="store_true", help="no per-iteration progress")
+    f.add_argument("--quiet", action="store_true", help="no progress lines (compiling, per iteration) on stderr")
     return {"fit": run_fit}
 
 
 def add_data_options(p) -> None:
     """The options saying how to read the files and which noise they carry (shared with
     ``jaxsv diagnose``)."""
-    p.add_argument("--output", default=None, metavar="NAME",
+    p.add_argument("--output-var", default=None, metavar="NAME",
                    help="sweep/bode: the model output the response is of (x_v, x_p, e_p, Q_L ...) [x_v open loop, x_p closed loop]")
+    deprecated(p, "--output", "--output-var", "output_var")
     p.add_argument("--curve", default="current:flow", metavar="X:Y", help="static: the curve's quantities [current:flow]")
     p.add_argument("--noise", action="append", default=[], metavar="QUANTITY=VALUE",
                    help="measurement noise (1 sigma) of a column, with its unit: spool_position=0.3um, flow=0.05L/min; "
@@ -94,8 +109,38 @@ def parse_value(text: str, what: str) -> tuple[float, str]:
     return float(units.to_si(value, unit)), units.si_unit(unit)
 
 
-def _noise(a) -> dict:
-    return {q: parse_value(v, f"--noise {q}") for q, v in pairs(a.noise, "noise").items()}
+_NOISE_EXAMPLE = {"m": "um", "m^3/s": "L/min", "Pa": "bar", "A": "mA", "V": "mV", "rad": "deg", "1": "%", "s": "ms",
+                  "K": "K", "Hz": "Hz"}
+
+
+def noise_unit(quantity: str) -> str:
+    """The SI unit a --noise level of a bench quantity is in (magnitude: relative, "1")."""
+    from ..readers import QUANTITIES
+
+    return "1" if quantity == "magnitude" else QUANTITIES[quantity][0]
+
+
+def check_noise(items) -> dict:
+    """``["spool_position=0.3um"]`` -> ``{"spool_position": (3e-7, "m")}``, refusing an unknown
+    quantity, a missing unit and a unit of another dimension, each named with the quantity's unit."""
+    from ..readers import QUANTITIES
+
+    out = {}
+    for q, text in pairs(items, "noise").items():
+        if q not in QUANTITIES:
+            raise InputError(f"--noise {q}={text}: unknown quantity {q!r}; quantities are {', '.join(QUANTITIES)}")
+        value, si = parse_value(text, f"--noise {q}")
+        want = noise_unit(q)
+        example = f"{q}={text.strip()}{_NOISE_EXAMPLE.get(want, want)}"
+        if not si:
+            raise InputError(f"--noise {q}={text}: give the unit ({q} is in {want}), e.g. {example}")
+        if si != want:
+            raise InputError(f"--noise {q}={text}: the unit measures {si}, but {q} is in {want}; "
+                             f"e.g. {q}=0.3{_NOISE_EXAMPLE.get(want, want)}")
+        if not value > 0:
+            raise InputError(f"--noise {q}={text}: the noise level must be > 0")
+        out[q] = (value, si)
+    return out
 
 
 def _bounds(a, free) -> dict:
@@ -121,7 +166,8 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
     from ..experiments import OUTPUT_OF, FrequencyDomain, StaticCurveExperiment, TimeDomain
     from ..readers import read_frequency_response, read_static_curve, read_time_history
 
-    noise = _noise(a)
+    noise = check_noise(a.noise)
+    used = set()
     kw = {"units": pairs(a.unit, "unit", last=True), "columns": pairs(a.column, "column")}
     experiments, known = [], True
     for path in a.data:
@@ -130,14 +176,16 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
             for h in read_time_history(path, **kw):
                 e = TimeDomain.from_history(system, h, noise={q: v for q, (v, _) in noise.items()})
                 known &= all(quantity_of[k] in noise for k in e.measured)
+                used |= {quantity_of[k] for k in e.measured}
                 experiments.append(e)
         elif a.kind in ("sweep", "bode"):
-            output = a.output or ("x_p" if "x_p" in system.output_units and a.system == "closed-loop" else "x_v")
+            output = a.output_var or ("x_p" if "x_p" in system.output_units and a.system == "closed-loop" else "x_v")
             if output not in system.output_units:
-                raise InputError(f"--output {output!r}: the system's outputs are {', '.join(system.output_units)}")
+                raise InputError(f"--output-var {output!r}: the system's outputs are {', '.join(system.output_units)}")
             mag = noise.get("magnitude", (0.01, "1"))[0]
             ph = noise.get("phase", (np.deg2rad(0.5), "rad"))[0]
             known &= "magnitude" in noise and "phase" in noise
+            used |= {"magnitude", "phase"}
             for d in read_frequency_response(path, **kw):
                 if a.kind == "sweep" and d.amplitude is None:
                     raise InputError(f"{path} [{d.label}]: --kind sweep needs an amplitude column (the input amplitude of "
@@ -159,13 +207,23 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
                 from ..experiments import noise_from_differences
 
                 known &= y in noise
+                used.add(y)
                 sigma = noise[y][0] if y in noise else noise_from_differences(c.y)
                 experiments.append(StaticCurveExperiment(system, drive, OUTPUT_OF[y], jnp.asarray(c.x), jnp.asarray(c.y),
                                                          jnp.asarray(sigma), name=f"{Path(path).name} [{c.label}]"))
+    unused = sorted(set(noise) - used)
+    if unused:
+        raise InputError(f"--noise {unused[0]}: no {unused[0]} in the data of --kind {a.kind} (measured: {', '.join(sorted(used)) or 'nothing'})")
     return experiments, known
 
 
+def bench_error(e) -> InputError:
+    """A bench-file error as a command-line message (the option spellings only)."""
+    return InputError(re.sub(r" \(columns=\{[^)]*\}\)", "", str(e)))
+
+
 def run_fit(a) -> int:
+    from jaxsv import parameters
     from jaxsv.io import check_writable
 
     from ..fit import FitError, fit
@@ -175,24 +233,29 @@ def run_fit(a) -> int:
     free = [n.strip() for n in a.free.split(",") if n.strip()]
     if not free:
         raise InputError("--free: name at least one parameter")
+    check_noise(a.noise)
+    check_outputs(folders={"--out": (a.out, OUT_FILES)}, overwrite=a.overwrite)  # before any work and any file
     params = load_faulted(a)
+    for name in free:
+        parameters.get(params, name)  # an unknown name is refused before the data are read
+    bounds = _bounds(a, free)
     system, drive, _, const = build_system(a)
     if a.kind == "step" and const:
         raise InputError("--kind step with --ports loaded is not supported: the load pressure must be a recorded column")
-    a.out.mkdir(parents=True, exist_ok=True)
-    paths = [check_writable(a.out / n, a.overwrite) for n in OUT_FILES]  # before any work, and before any file is written
     try:
         experiments, known = build_experiments(a, system, drive, const)
     except BenchDataError as e:
-        raise InputError(str(e)) from None
+        raise bench_error(e) from None
     n_points = sum(e.size for e in experiments)
-    print(f"fitting {', '.join(free)} to {len(experiments)} experiment(s), {n_points} residuals ({a.kind})", file=sys.stderr)
+    say(f"fitting {', '.join(free)} to {len(experiments)} experiment(s), {n_points} residuals ({a.kind}); compiling the "
+        "model and its derivatives takes 20-60 s before the first iteration")
     try:
-        res = fit(params, experiments, free, bounds=_bounds(a, free), method=a.method, starts=a.starts, robust=a.robust,
+        res = fit(params, experiments, free, bounds=bounds, method=a.method, starts=a.starts, robust=a.robust,
                   max_iterations=a.max_iterations, noise_known=known and a.robust is None, progress=not a.quiet)
     except FitError as e:
-        print(f"jaxsv: error: {e}", file=sys.stderr)
-        return EXIT_FAILED
+        raise Failed(str(e)) from None
+    a.out.mkdir(parents=True, exist_ok=True)
+    paths = [check_writable(a.out / n, a.overwrite) for n in OUT_FILES]
     sources = ", ".join(a.data)
     res.save(paths[0], description=f"fitted to {sources} by jaxsv fit ({a.kind}, {a.method})", overwrite=a.overwrite)
     report = res.report()
@@ -203,6 +266,7 @@ def run_fit(a) -> int:
     print(report)
     print(f"wrote {', '.join(str(p) for p in paths)}")
     if not res.converged:
+        finished()  # the report of a fit that did not converge stays
         print(f"jaxsv: error: the fit did not converge ({res.message}); see {paths[1]}", file=sys.stderr)
         return EXIT_FAILED
     return 0

@@ -4,9 +4,10 @@ Each subcommand lives in its own module of this package and offers ``add_parser(
 returning ``{command: run}`` with ``run(args) -> int``; :data:`COMMANDS` lists them in the order
 ``--help`` shows them. Packages built on jaxsv add theirs through the entry-point group
 :data:`PLUGIN_GROUP`.
-Errors print one line, ``jaxsv: error: ...``, and exit non-zero (2 for bad input, 1 for a
-failed computation); no file is written then, and an existing file is never replaced without
-``--overwrite``.
+Errors print one line, ``jaxsv: error: ...``, and exit non-zero (2 for bad input, also at parse
+time, 1 for a failed computation, 130 when interrupted by Ctrl-C); the outputs a command had
+started are removed then, and an existing file is never replaced without ``--overwrite``.
+Progress goes to stderr (silenced by ``--quiet``), results to stdout.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import importlib
 import os
 import sys
 
-from .common import EXIT_FAILED, EXIT_INPUT, InputError
+from .common import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, Failed, InputError, Parser, finished, remove_incomplete, set_quiet
 
 __all__ = ["main", "COMMANDS"]
 
@@ -52,15 +53,28 @@ def _plugin_modules():
 
 
 def _parser():
-    top = argparse.ArgumentParser(prog="jaxsv", description=_DESCRIPTION, epilog=_EPILOG,
-                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = top.add_subparsers(dest="command", metavar="COMMAND")
+    from .. import __version__
+
+    top = Parser(prog="jaxsv", description=_DESCRIPTION, epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    top.add_argument("--version", action="version", version=f"jaxsv {__version__}")
+    sub = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     handlers = {}
     modules = [importlib.import_module(f"{__name__}.{name}") for name in COMMANDS] + _plugin_modules()
     for module in modules:
         for command, run in module.add_parser(sub).items():
             handlers[command] = run
+    for p in sub.choices.values():
+        if "--quiet" not in p._option_string_actions:
+            p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return top, handlers
+
+
+def _os_message(e: OSError) -> str:
+    """An operating-system error in words, naming the path."""
+    what = {PermissionError: "permission denied", IsADirectoryError: "is a folder, not a file",
+            NotADirectoryError: "a part of the path is a file, not a folder", FileNotFoundError: "no such file or folder",
+            FileExistsError: "exists"}.get(type(e), e.strerror or str(e))
+    return f"{e.filename}: {what}" if e.filename else str(e)
 
 
 def main(argv=None) -> int:
@@ -81,13 +95,24 @@ def main(argv=None) -> int:
     from ..simulate import SimulationError
     from ..units import UnitError
 
+    set_quiet(a.quiet)
     try:
-        return handlers[a.command](a)
-    except (SimulationError, OperatingPointError) as e:
-        print(f"jaxsv: error: {e}", file=sys.stderr)
-        return EXIT_FAILED
-    except (InputError, ParameterError, FaultError, SignalError, UnitError, FileExistsError, FileNotFoundError,
-            ValueError, KeyError) as e:
-        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
-        print(f"jaxsv: error: {msg}", file=sys.stderr)
-        return EXIT_INPUT
+        status = handlers[a.command](a)
+    except KeyboardInterrupt:
+        removed = remove_incomplete()
+        print("jaxsv: interrupted" + (f"; removed the incomplete {', '.join(map(str, removed))}" if removed else ""),
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (SimulationError, OperatingPointError, Failed) as e:
+        status = _fail(e, EXIT_FAILED)
+    except (InputError, ParameterError, FaultError, SignalError, UnitError, ValueError, KeyError) as e:
+        status = _fail(e.args[0] if isinstance(e, KeyError) and e.args else e, EXIT_INPUT)
+    except OSError as e:
+        status = _fail(e if e.errno is None else _os_message(e), EXIT_INPUT)
+    finished() if status == 0 else remove_incomplete()  # a command keeping its outputs on failure calls finished()
+    return status
+
+
+def _fail(message, status: int) -> int:
+    print(f"jaxsv: error: {message}", file=sys.stderr)
+    return status
