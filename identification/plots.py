@@ -1,8 +1,11 @@
 """Fitted-versus-measured plots: one row of panels per experiment (time histories: one panel per
-output with its noise-scaled residual; frequency responses: magnitude and phase; static
-curves: the curve), measured as dots, the model at the fitted parameters as a line."""
+output; frequency responses: magnitude and phase; static curves: the curve) over a row of their
+noise-scaled residuals, measured as dots, the model at the fitted parameters as a line and the
+starting (or healthy) model dashed."""
 
 from __future__ import annotations
+
+import re
 
 import matplotlib
 
@@ -24,70 +27,89 @@ def _panels(e) -> int:
     return 2 if isinstance(e, FrequencyDomain) else 1
 
 
-def _time(axes, e, params, units_of):
-    pred = e.predict(params)
-    t = np.asarray(e.times) * 1e3
-    for ax, (name, y) in zip(axes, e.measured.items()):
-        ym, unit = to_display(name, np.asarray(y), units_of[name])
-        yp, _ = to_display(name, np.asarray(pred[name]), units_of[name])
-        ax.plot(t, ym, ".", ms=2.5, color="0.45", label="measured")
-        ax.plot(t, yp, color="C0", lw=1.3, label="fitted model")
-        ax.set_ylabel(f"{LABELS.get(name, name)}\n[{unit}]", fontsize=8)
-        ax.set_xlabel("time [ms]", fontsize=8)
-        ax.set_title(e.name, fontsize=8)
+def _curves(e, params, units_of):
+    """Per panel of experiment ``e``: ``(x, measured, model, x label, y label, residual)`` in
+    display units, the residual noise-scaled ((model - measured) / noise)."""
+    if isinstance(e, TimeDomain):
+        pred, t = e.predict(params), np.asarray(e.times) * 1e3
+        out = []
+        for name, y in e.measured.items():
+            ym, unit = to_display(name, np.asarray(y), units_of[name])
+            yp, _ = to_display(name, np.asarray(pred[name]), units_of[name])
+            res = (np.asarray(pred[name]) - np.asarray(y)) / float(e.noise[name])
+            out.append((t, ym, yp, "time [ms]", f"{LABELS.get(name, name)} [{unit}]", res))
+        return out
+    if isinstance(e, FrequencyDomain):
+        Hm, Hd = np.asarray(e.model(params)), np.asarray(e.H)
+        if e.relative:
+            Hm, Hd = Hm / Hm[0], Hd / Hd[0]
+        f, rho = np.asarray(e.freq_Hz), Hm / Hd
+        mag = f"|{e.output}/{e.input}| [dB{' re first point' if e.relative else ', SI'}]"
+        return [(f, 20 * np.log10(np.abs(Hd)), 20 * np.log10(np.abs(Hm)), "frequency [Hz]", mag,
+                 np.log(np.abs(rho)) / np.asarray(e.noise_mag)),
+                (f, np.rad2deg(np.unwrap(np.angle(Hd))), np.rad2deg(np.unwrap(np.angle(Hm))), "frequency [Hz]", "phase [deg]",
+                 np.angle(rho) / np.asarray(e.noise_phase))]
+    if isinstance(e, StaticCurveExperiment):
+        xd, xu = to_display(e.drive, np.asarray(e.x), units_of.get(e.drive, "A"))
+        ym, yu = to_display(e.output, np.asarray(e.y), units_of[e.output])
+        pred = np.asarray(e.predict(params))
+        yp, _ = to_display(e.output, pred, units_of[e.output])
+        return [(xd, ym, yp, f"{e.drive} [{xu}]", f"{LABELS.get(e.output, e.output)} [{yu}]",
+                 (pred - np.asarray(e.y)) / np.asarray(e.noise))]
+    raise TypeError(f"cannot plot a {type(e).__name__}")
 
 
-def _frequency(axes, e, params):
-    Hm, Hd = np.asarray(e.model(params)), np.asarray(e.H)
-    if e.relative:
-        Hm, Hd = Hm / Hm[0], Hd / Hd[0]
-    f = np.asarray(e.freq_Hz)
-    am, ap = axes
-    am.semilogx(f, 20 * np.log10(np.abs(Hd)), ".", color="0.45", label="measured")
-    am.semilogx(f, 20 * np.log10(np.abs(Hm)), color="C0", lw=1.3, label="fitted model")
-    ap.semilogx(f, np.rad2deg(np.unwrap(np.angle(Hd))), ".", color="0.45")
-    ap.semilogx(f, np.rad2deg(np.unwrap(np.angle(Hm))), color="C0", lw=1.3)
-    am.set_ylabel(f"|{e.output}/{e.input}| [dB{' rel.' if e.relative else ', SI'}]", fontsize=8)
-    ap.set_ylabel("phase [deg]", fontsize=8)
-    for ax in axes:
-        ax.set_xlabel("frequency [Hz]", fontsize=8)
-    am.set_title(e.name, fontsize=8)
+def _title(e, experiments) -> str:
+    """``step.csv [1]`` -> ``step.csv`` (the file's only run) or ``step.csv, run 1``;
+    ``sweeps.csv [2 mA]`` -> ``sweeps.csv, 2 mA``."""
+    m = re.fullmatch(r"(.*) \[(.*)\]", e.name)
+    if not m:
+        return e.name
+    base, seg = m.groups()
+    if not seg.isdigit():
+        return f"{base}, {seg}"
+    alone = sum(1 for x in experiments if x.name.startswith(base + " [")) == 1
+    return base if alone else f"{base}, run {seg}"
 
 
-def _static(ax, e, params, units_of):
-    x = np.asarray(e.x)
-    xd, xu = to_display(e.drive, x, units_of.get(e.drive, "A"))
-    ym, yu = to_display(e.output, np.asarray(e.y), units_of[e.output])
-    yp, _ = to_display(e.output, np.asarray(e.predict(params)), units_of[e.output])
-    ax.plot(xd, ym, ".", color="0.45", label="measured")
-    ax.plot(xd, yp, color="C0", lw=1.3, label="fitted model")
-    ax.set_xlabel(f"{e.drive} [{xu}]", fontsize=8)
-    ax.set_ylabel(f"{LABELS.get(e.output, e.output)} [{yu}]", fontsize=8)
-    ax.set_title(e.name, fontsize=8)
-
-
-def plot_fit(params, experiments, path, *, title: str = "", overwrite: bool = False):
+def plot_fit(params, experiments, path, *, title: str = "", overwrite: bool = False, start=None,
+             labels: tuple = ("fitted model", "starting model")):
     """Measured data against the model at ``params`` (a fit's or a diagnosis' best explanation)
-    for each experiment."""
+    and, dashed, at ``start`` (the starting or healthy parameter set), for each experiment: a
+    row of panels, and beneath it the noise-scaled residuals of both models."""
     p = check_writable(path, overwrite)
     n = max(_panels(e) for e in experiments)
-    fig, axes = plt.subplots(len(experiments), n, figsize=(4.2 * n + 0.6, 2.7 * len(experiments) + 0.6), squeeze=False)
-    for row, e in zip(axes, experiments):
+    fig, axes = plt.subplots(2 * len(experiments), n, figsize=(4.4 * n + 0.6, 3.9 * len(experiments) + 0.6), squeeze=False,
+                             gridspec_kw={"height_ratios": [2.2, 1.0] * len(experiments)})
+    for k, e in enumerate(experiments):
+        top, bottom = axes[2 * k], axes[2 * k + 1]
         units_of = {**dict(e.system.output_units), **dict(e.system.input_units)}
-        if isinstance(e, TimeDomain):
-            _time(row, e, params, units_of)
-        elif isinstance(e, FrequencyDomain):
-            _frequency(row, e, params)
-        elif isinstance(e, StaticCurveExperiment):
-            _static(row[0], e, params, units_of)
-        else:
-            raise TypeError(f"cannot plot a {type(e).__name__}")
-        for ax in row[_panels(e):]:
+        fitted = _curves(e, params, units_of)
+        started = _curves(e, start, units_of) if start is not None else [None] * len(fitted)
+        name = _title(e, experiments)
+        for ax, rax, c, c0 in zip(top, bottom, fitted, started):
+            x, ym, yp, xlab, ylab, res = c
+            plot = ax.semilogx if isinstance(e, FrequencyDomain) else ax.plot
+            rplot = rax.semilogx if isinstance(e, FrequencyDomain) else rax.plot
+            plot(x, ym, ".", ms=2.5, color="0.45", label="measured")
+            if c0 is not None:
+                plot(x, c0[2], color="C1", lw=1.1, ls="--", label=labels[1])
+                rplot(x, c0[5], color="C1", lw=0.9, ls="--", label=labels[1])
+            plot(x, yp, color="C0", lw=1.3, label=labels[0])
+            rplot(x, res, color="C0", lw=0.9, label=labels[0])
+            rax.axhline(0.0, color="0.4", lw=0.6)
+            ax.set_ylabel(ylab, fontsize=8)
+            ax.set_title(f"{name}: {ylab.split(' [')[0]}", fontsize=8)
+            rax.set_ylabel("residual / noise", fontsize=8)
+            rax.set_xlabel(xlab, fontsize=8)
+            rms = float(np.sqrt(np.mean(np.square(res))))
+            rax.set_title(f"residual, rms {rms:.3g} noise levels", fontsize=7)
+            for a_ in (ax, rax):
+                a_.grid(alpha=0.3, which="both")
+                a_.tick_params(labelsize=7)
+                a_.legend(fontsize=6, loc="best")
+        for ax in (*top[_panels(e):], *bottom[_panels(e):]):
             ax.axis("off")
-        for ax in row[:_panels(e)]:
-            ax.grid(alpha=0.3, which="both")
-            ax.tick_params(labelsize=7)
-        row[0].legend(fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()

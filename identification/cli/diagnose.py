@@ -108,7 +108,8 @@ def run_diagnose(a) -> int:
     report = d.report(top=a.top)
     paths[0].write_text(f"jaxsv diagnose {' '.join(a.data)} --params {a.params}\n\n{report}\n")
     d.save_json(paths[1], overwrite=a.overwrite)
-    plot_fit(d.best.params, experiments, paths[2], overwrite=a.overwrite, title=f"best explanation: {d.conclusion()}")
+    plot_fit(d.best.params, experiments, paths[2], overwrite=a.overwrite, start=params,
+             labels=("best explanation", "healthy model"), title=f"best explanation: {d.conclusion()}")
     print(report)
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0

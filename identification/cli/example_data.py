@@ -28,9 +28,13 @@ def add_parser(sub) -> dict:
 
 
 def run_example_data(a) -> int:
-    from ..examples import BENCH_DEVIATIONS, write_example_data
+    from jaxsv.cli.common import check_outputs, step
 
-    paths = write_example_data(a.folder, seed=a.seed, overwrite=a.overwrite)
+    from ..examples import BENCH_DEVIATIONS, EXAMPLE_FILES, write_example_data
+
+    check_outputs(folders={"folder": (a.folder, EXAMPLE_FILES)}, overwrite=a.overwrite)
+    with step(f"simulating the bench valve's tests into {a.folder} (compiling takes about a minute)"):
+        paths = write_example_data(a.folder, seed=a.seed, overwrite=a.overwrite)
     print("bench valve: moog31 with " + ", ".join(f"{n} x{f:g}" for n, f in BENCH_DEVIATIONS.items()))
     for p in paths:
         print(f"wrote {p}")

@@ -261,7 +261,7 @@ def run_fit(a) -> int:
     report = res.report()
     paths[1].write_text(f"jaxsv fit {' '.join(a.data)} --kind {a.kind} --params {a.params}\n\n{report}\n")
     res.save_json(paths[2], overwrite=a.overwrite)
-    plot_fit(res.params, experiments, paths[3], overwrite=a.overwrite,
+    plot_fit(res.params, experiments, paths[3], overwrite=a.overwrite, start=params,
              title=f"jaxsv fit ({res.method}): chi2/dof = {res.chi2 / max(res.dof, 1):.3g}")
     print(report)
     print(f"wrote {', '.join(str(p) for p in paths)}")

@@ -6,7 +6,22 @@ from __future__ import annotations
 import argparse
 import json
 
-from .common import InputError, add_params_and_faults, load_faulted
+from .common import (
+    InputError,
+    add_conditions,
+    add_params_and_faults,
+    at_least,
+    check_outputs,
+    load_faulted,
+    positive_float,
+    step,
+    supply_pressure_Pa,
+)
+
+NULL_CLUSTER = 4.0
+"""Blocked-port curves (pressure, leakage) place their currents at null + span sinh(c u)/sinh(c)
+for evenly spaced u in [-1, 1]: about 1/7 of the even spacing at the null with c = 4, where the
+pressure gain and the leakage peak live."""
 
 _CURVES = {
     "flow": "no-load flow Q_L against current (ports shorted, P_L = 0)",
@@ -40,7 +55,7 @@ _DATASHEET_EPILOG = """\
 figures (SAE ARP 490 definitions; see jaxsv.analysis.static):
   rated flow is the no-load flow at rated current with 1000 psi valve drop (supply set to
   return + 1000 psi for it alone); every other figure is at the supply pressure and
-  temperature of the parameter set, or of --supply-pressure-MPa / --temperature-C. The
+  temperature of the parameter set, or of --supply-pressure-MPa (-psi) / --temperature-C. The
   bandwidths are those of the spool position per drive input, linearised at the null with
   Coulomb friction (slide binding) left out; friction shows in hysteresis and threshold.
   A failed computation (no null within rated current, a broken feedback spring) exits with
@@ -62,25 +77,27 @@ def add_parser(sub) -> dict:
         epilog=_STATIC_EPILOG,
     )
     add_params_and_faults(s)
+    add_conditions(s)
     s.add_argument("--curve", required=True, choices=list(_CURVES), help="which characteristic curve (see below)")
     s.add_argument("--method", choices=["steady", "quasi-static"], default="steady",
                    help="steady states per current, or a simulated slow current cycle [steady]")
-    s.add_argument("--max-current-mA", type=float, default=None, metavar="I",
+    s.add_argument("--max-current-mA", type=positive_float, default=None, metavar="I",
                    help="currents span -I..+I (quasi-static: the cycle amplitude) [rated current; 5 %% of it for "
                         "--curve pressure, where P_L saturates within a fraction of a mA]")
-    s.add_argument("--points", type=int, default=41, metavar="N",
-                   help="steady: number of currents (family: of load pressures) [41]")
+    s.add_argument("--points", type=at_least(3), default=41, metavar="N",
+                   help="steady: number of currents, clustered near the null for pressure and leakage (family: of load "
+                        "pressures) [41]")
     s.add_argument("--currents-mA", default=None, metavar="LIST",
                    help="family: comma-separated currents [25,50,75,100 %% of rated, both signs]")
-    s.add_argument("--max-load-pressure-MPa", type=float, default=None, metavar="P",
+    s.add_argument("--max-load-pressure-MPa", type=positive_float, default=None, metavar="P",
                    help="family: load pressures span -P..+P [95 %% of supply minus return pressure]")
-    s.add_argument("--period-s", type=float, default=2.0, metavar="T",
+    s.add_argument("--period-s", type=positive_float, default=2.0, metavar="T",
                    help="quasi-static: period of the triangular cycle (rate 4 I / T) [2]")
-    s.add_argument("--samples", type=int, default=2001, metavar="N", help="quasi-static: output times [2001]")
+    s.add_argument("--samples", type=at_least(16), default=2001, metavar="N", help="quasi-static: output times [2001]")
     s.add_argument("--no-lag-compensation", action="store_true",
                    help="quasi-static: keep the valve's dynamic lag in the branches (do not shift the current)")
     s.add_argument("--output", required=True, metavar="CSV", help="CSV file to write (never overwritten without --overwrite)")
-    s.add_argument("--plot", metavar="PNG", help="also write a plot")
+    s.add_argument("--plot", metavar="PNG", help="also write a plot (.png, .pdf or .svg)")
     s.add_argument("--overwrite", action="store_true", help="replace existing output files")
 
     d = sub.add_parser(
@@ -93,9 +110,7 @@ def add_parser(sub) -> dict:
         epilog=_DATASHEET_EPILOG,
     )
     add_params_and_faults(d)
-    d.add_argument("--supply-pressure-MPa", type=float, default=None, metavar="P",
-                   help="supply pressure (gauge) [the parameter set's]")
-    d.add_argument("--temperature-C", type=float, default=None, metavar="T", help="oil temperature [the parameter set's]")
+    add_conditions(d)
     d.add_argument("--drive", choices=["current", "voltage"], default="current",
                    help="input of the frequency response: current amplifier or coil voltage; static figures "
                         "do not depend on it [current]")
@@ -114,19 +129,8 @@ def _float_list(text: str, what: str) -> list[float]:
 
 
 def _check_static_args(a):
-    if a.points < 3:
-        raise InputError("--points must be at least 3")
-    if a.max_current_mA is not None and not a.max_current_mA > 0:
-        raise InputError("--max-current-mA must be > 0")
-    if a.max_load_pressure_MPa is not None and not a.max_load_pressure_MPa > 0:
-        raise InputError("--max-load-pressure-MPa must be > 0")
-    if a.method == "quasi-static":
-        if a.curve == "family":
-            raise InputError("--curve family has no quasi-static method: use --method steady")
-        if not a.period_s > 0:
-            raise InputError("--period-s must be > 0")
-        if a.samples < 16:
-            raise InputError("--samples must be at least 16")
+    if a.method == "quasi-static" and a.curve == "family":
+        raise InputError("--curve family has no quasi-static method: use --method steady")
     if a.curve != "family" and (a.currents_mA is not None or a.max_load_pressure_MPa is not None):
         raise InputError("--currents-mA and --max-load-pressure-MPa apply to --curve family only")
 
@@ -141,9 +145,7 @@ def run_static(a) -> int:
     from ..valves import TwoStageValve
 
     _check_static_args(a)
-    io.check_writable(a.output, a.overwrite)
-    if a.plot:
-        io.check_writable(a.plot, a.overwrite)
+    check_outputs({"--output": (a.output, "csv"), "--plot": (a.plot, "plot")}, overwrite=a.overwrite)
     params = load_faulted(a)
     no_load, blocked = st.bench_systems(TwoStageValve(drive="current"))
     ir = float(st.rated_current(params))
@@ -159,9 +161,10 @@ def run_static(a) -> int:
 
     if a.method == "quasi-static":
         start = _null_or_zero(st, no_load, params, ir) if system is blocked else 0.0
-        sweep = st.quasi_static_sweep(system, params, amplitude=span, period=a.period_s, offset=start,
-                                      samples=a.samples, output="P_L" if system is blocked else "Q_L",
-                                      compensate_lag=not a.no_lag_compensation)
+        with step(f"simulating a {a.period_s:g} s current cycle (compiling takes 10-30 s the first time)"):
+            sweep = st.quasi_static_sweep(system, params, amplitude=span, period=a.period_s, offset=start,
+                                          samples=a.samples, output="P_L" if system is blocked else "Q_L",
+                                          compensate_lag=not a.no_lag_compensation)
         cols = {"time_s": np.asarray(sweep.times),
                 "current_mA": np.asarray(sweep.current) * 1e3,
                 "current_compensated_mA": np.asarray(sweep.current_compensated) * 1e3,
@@ -185,7 +188,8 @@ def run_static(a) -> int:
             currents = np.array(_float_list(a.currents_mA, "--currents-mA")) * 1e-3
         else:
             currents = ir * np.array([-1.0, -0.75, -0.5, -0.25, 0.25, 0.5, 0.75, 1.0])
-        fam = st.flow_pressure_family(no_load, params, currents, np.linspace(-pmax, pmax, a.points))
+        with step(f"solving {len(currents) * a.points} steady states (compiling takes 10-30 s the first time)"):
+            fam = st.flow_pressure_family(no_load, params, currents, np.linspace(-pmax, pmax, a.points))
         if not bool(jnp.all(fam.ok)):
             raise OperatingPointError(f"no steady state at {int(np.sum(~np.asarray(fam.ok)))} of {fam.ok.size} "
                                       "(current, load pressure) points; reduce --max-load-pressure-MPa")
@@ -197,8 +201,10 @@ def run_static(a) -> int:
         return 0
 
     start = _null_or_zero(st, no_load, params, ir) if system is blocked else 0.0
-    grid = jnp.linspace(start - span, start + span, a.points) if system is blocked else jnp.linspace(-span, span, a.points)
-    curve = st.steady_states(system, params, grid, start=start)
+    u = np.linspace(-1.0, 1.0, a.points)
+    grid = jnp.asarray(start + span * np.sinh(NULL_CLUSTER * u) / np.sinh(NULL_CLUSTER) if system is blocked else span * u)
+    with step(f"solving {a.points} steady states (compiling takes 10-60 s the first time)"):
+        curve = st.steady_states(system, params, grid, start=start)
     if not bool(jnp.all(curve.ok)):
         raise OperatingPointError(f"no steady state at {st._failed(curve)}")
     io.write_csv(a.output, curve.columns(names), overwrite=a.overwrite)
@@ -300,13 +306,11 @@ def run_datasheet(a) -> int:
     from ..units import to_si
 
     params = load_faulted(a)
-    sp = None
-    if a.supply_pressure_MPa is not None:
-        if not a.supply_pressure_MPa > 0:
-            raise InputError("--supply-pressure-MPa must be > 0")
-        sp = a.supply_pressure_MPa * 1e6
     temp = None if a.temperature_C is None else to_si(a.temperature_C, "degC")
-    sheet = datasheet(params, supply_pressure=sp, temperature=temp, drive=a.drive)
+    with step("computing the static curves, a quasi-static cycle and the linearised response (compiling takes "
+              "30-60 s the first time)"):
+        sheet = datasheet(params, supply_pressure=supply_pressure_Pa(a), temperature=temp, drive=a.drive)
+    sheet.update({k: _clean(sheet[k]) for k in DATASHEET_KEYS})
     if a.json:
         print(json.dumps(sheet, indent=2))
         return 0
@@ -317,6 +321,11 @@ def run_datasheet(a) -> int:
     for k in DATASHEET_KEYS:
         print(f"  {_short(k):28s} {sheet[k]:>11.5g} {DATASHEET_UNITS[k]:9s} {DESCRIPTIONS[k]}")
     return 0
+
+
+def _clean(value: float) -> float:
+    """Rounding noise (|value| < 1e-9 in bench units, e.g. a null bias of -3e-16 mA) shown as 0."""
+    return 0.0 if abs(value) < 1e-9 else value
 
 
 def _short(key: str) -> str:
