@@ -31,7 +31,9 @@ class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (``jaxsv: error: ...``, exit 2) and which
     reads ``-10:50:3`` and ``-1e-3`` as values, not as options."""
 
-    _negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(:[-+]?[\d.eE+-]*)*$")
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(:[-+]?[\d.eE+-]*)*$")
 
     def error(self, message):
         print(f"jaxsv: error: {message} (see '{self.prog} --help')", file=sys.stderr)

@@ -62,7 +62,7 @@ def add_parser(sub) -> dict:
 
 
 def _signal(a, channel, unit):
-    """The drive signal of --input (default: a step after a baseline), with a hint when its
+    """``(signal, spec)`` of --input (default: a step after a baseline), with a hint when its
     unit belongs to the other drive."""
     from .. import signals
 
@@ -70,7 +70,7 @@ def _signal(a, channel, unit):
     if a.input is None:
         say(f"input {spec} (the default; choose with --input)")
     try:
-        return signals.from_spec(spec, unit)
+        return signals.from_spec(spec, unit), spec
     except signals.SignalError as e:
         other = {"A": ("V", "voltage"), "V": ("A", "current")}[unit]
         if a.system == "open-loop" and _reads_as(spec, other[0]):
@@ -97,7 +97,8 @@ def run(a) -> int:
     check_outputs({"--output": (a.output, "csv"), "--plot": (a.plot, "plot")}, overwrite=a.overwrite)
     params = load_faulted(a)
     system, channel, unit, const = build_system(a)
-    inputs = {channel: _signal(a, channel, unit), **const}
+    signal, spec = _signal(a, channel, unit)
+    inputs = {channel: signal, **const}
     times = jnp.linspace(0.0, a.duration_ms * 1e-3, a.samples)
     solver = a.solver
     if solver is None and a.duration_ms * 1e-3 > LONG_RUN_S and system.default_solver in EXPLICIT:
@@ -119,7 +120,7 @@ def run(a) -> int:
         names = ["current", "x_v", "x_p", "e_p"] if a.system == "closed-loop" else ["current", "x_f", "x_v", "Q_L"]
         if a.system == "open-loop" and a.ports == "blocked":
             names[-1] = "P_L"
-        title = f"{params.name}: {a.system}, input {a.input or 'default step'}" + (f", faults {', '.join(a.fault)}" if a.fault else "")
+        title = f"{params.name}: {a.system}, input {spec}" + (f", faults {', '.join(a.fault)}" if a.fault else "")
         xv = float(params.spool.xv_max)
         plotting.plot_time_histories(result, names, a.plot, title=title, overwrite=a.overwrite,
                                      limits={"x_v": (-xv, xv)}, limit_label="spool stop")

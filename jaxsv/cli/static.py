@@ -201,8 +201,7 @@ def run_static(a) -> int:
         return 0
 
     start = _null_or_zero(st, no_load, params, ir) if system is blocked else 0.0
-    u = np.linspace(-1.0, 1.0, a.points)
-    grid = jnp.asarray(start + span * np.sinh(NULL_CLUSTER * u) / np.sinh(NULL_CLUSTER) if system is blocked else span * u)
+    grid = jnp.asarray(null_clustered(start, span, a.points) if system is blocked else np.linspace(-span, span, a.points))
     with step(f"solving {a.points} steady states (compiling takes 10-60 s the first time)"):
         curve = st.steady_states(system, params, grid, start=start)
     if not bool(jnp.all(curve.ok)):
@@ -213,6 +212,14 @@ def run_static(a) -> int:
         _plot_curve(curve, names[:3] if a.curve == "leakage" else names[:1], a.plot, title, a.overwrite)
         print(f"wrote {a.plot}")
     return 0
+
+
+def null_clustered(null: float, span: float, n: int):
+    """``n`` currents over ``null +- span``, denser near the null (see :data:`NULL_CLUSTER`)."""
+    import numpy as np
+
+    u = np.linspace(-1.0, 1.0, n)
+    return null + span * np.sinh(NULL_CLUSTER * u) / np.sinh(NULL_CLUSTER)
 
 
 def _null_or_zero(st, no_load, params, ir):
