@@ -38,8 +38,9 @@ def test_fit_of_the_example_step_recovers_the_bench_valve(bench, tmp_path, capsy
     out = tmp_path / "fit"
     rc = run("fit", bench / "step.csv", "--free", FREE, "--noise", "spool_position=0.3um", "--noise", "flow=0.05L/min",
              "--out", out, "--quiet")
-    printed = capsys.readouterr().out
+    printed, err = capsys.readouterr()
     assert rc == 0, printed
+    assert "compiling" not in err  # --quiet
     assert sorted(p.name for p in out.iterdir()) == ["fit.png", "fitted.toml", "report.json", "report.txt"]
     report = json.loads((out / "report.json").read_text())
     assert report["converged"] and 0.8 < report["chi2"] / report["dof"] < 1.2
@@ -78,7 +79,7 @@ def test_fit_input_errors_exit_2_and_write_nothing(tmp_path, capsys, args, messa
     out = tmp_path / "fit"
     assert run("fit", data, *args, "--out", out) == 2
     assert message in capsys.readouterr().err
-    assert not out.exists() or not any(out.iterdir())
+    assert not out.exists()
 
 
 def test_fit_names_the_bad_row(tmp_path, capsys):

@@ -33,12 +33,18 @@ parameter set or your own parameter file, with faults applied, and write the res
 
 _EPILOG = """\
 examples:
-  jaxsv simulate --params moog31 --system open-loop --input step:amplitude_V=2.5 \\
+  jaxsv simulate --params moog31 --input step:amplitude_mA=5,start_ms=2 \\
       --duration-ms 20 --output step.csv --plot step.png
+  jaxsv simulate --drive voltage --input step:amplitude_V=2.5 --output voltage-step.csv
   jaxsv simulate --params moog31 --system closed-loop --input step:amplitude_V=0.5,start_ms=1 \\
       --fault feedback_spring_loss=1 --duration-ms 100 --output broken.csv
+  jaxsv bode --params moog31 --output bode.csv --plot bode.png
   jaxsv faults --params moog31
-  jaxsv params moog31"""
+  jaxsv params moog31
+
+common options: --output FILE (a file written), --out DIR (fit, diagnose), --output-var NAME (a
+model output), --drive current|voltage [current], --supply-pressure-MPa/-psi, --temperature-C,
+--quiet (no progress lines on stderr), --overwrite."""
 
 
 PLUGIN_GROUP = "jaxsv.commands"
@@ -109,6 +115,9 @@ def main(argv=None) -> int:
         status = _fail(e.args[0] if isinstance(e, KeyError) and e.args else e, EXIT_INPUT)
     except OSError as e:
         status = _fail(e if e.errno is None else _os_message(e), EXIT_INPUT)
+    except BaseException:
+        remove_incomplete()  # an unexpected error: what the command had started is incomplete
+        raise
     finished() if status == 0 else remove_incomplete()  # a command keeping its outputs on failure calls finished()
     return status
 
