@@ -6,6 +6,7 @@ starting (or healthy) model dashed."""
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import matplotlib
 
@@ -64,11 +65,11 @@ def _title(e, experiments) -> str:
     ``sweeps.csv [2 mA]`` -> ``sweeps.csv, 2 mA``."""
     m = re.fullmatch(r"(.*) \[(.*)\]", e.name)
     if not m:
-        return e.name
-    base, seg = m.groups()
+        return Path(e.name).name
+    base, seg = Path(m.group(1)).name, m.group(2)
     if not seg.isdigit():
         return f"{base}, {seg}"
-    alone = sum(1 for x in experiments if x.name.startswith(base + " [")) == 1
+    alone = sum(1 for x in experiments if Path(x.name.rpartition(" [")[0]).name == base) == 1
     return base if alone else f"{base}, run {seg}"
 
 
@@ -102,6 +103,8 @@ def plot_fit(params, experiments, path, *, title: str = "", overwrite: bool = Fa
             ax.set_title(f"{name}: {ylab.split(' [')[0]}", fontsize=8)
             rax.set_ylabel("residual / noise", fontsize=8)
             rax.set_xlabel(xlab, fontsize=8)
+            if c0 is not None and np.max(np.abs(c0[5])) > 10 * max(np.max(np.abs(res)), 1.0):
+                rax.set_yscale("symlog", linthresh=3.0)  # both models' residuals readable
             rms = float(np.sqrt(np.mean(np.square(res))))
             rax.set_title(f"residual, rms {rms:.3g} noise levels", fontsize=7)
             for a_ in (ax, rax):
