@@ -9,6 +9,7 @@ import re
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -104,7 +105,8 @@ def plot_fit(params, experiments, path, *, title: str = "", overwrite: bool = Fa
             rax.set_ylabel("residual / noise", fontsize=8)
             rax.set_xlabel(xlab, fontsize=8)
             if c0 is not None and np.max(np.abs(c0[5])) > 10 * max(np.max(np.abs(res)), 1.0):
-                rax.set_yscale("symlog", linthresh=3.0)  # both models' residuals readable
+                rax.set_yscale("symlog", linthresh=10.0)  # both models' residuals readable
+                rax.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
             rms = float(np.sqrt(np.mean(np.square(res))))
             rax.set_title(f"residual, rms {rms:.3g} noise levels", fontsize=7)
             for a_ in (ax, rax):
