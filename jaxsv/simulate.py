@@ -315,8 +315,8 @@ def simulate(
     res = _solve(system, params, sig, ts, x0, jumps, settings, False)
     if throw and not bool(res.ok):
         raise SimulationError(
-            f"{type(system).__name__} simulation failed at t = {float(res.t_reached):.6g} s of "
-            f"{float(ts[-1]):.6g} s after {int(res.num_steps)} steps ({res.message()}). Try a "
+            f"{type(system).__name__} simulation failed after {int(res.num_steps)} steps, past t = "
+            f"{float(res.t_reached):.6g} s (the last output time reached) of {float(ts[-1]):.6g} s ({res.message()}). Try a "
             f"larger SolverSettings(max_steps=...), the stiff solver 'kvaerno5', or check the "
             f"parameters and fault magnitudes for values that drive the model out of range."
         )

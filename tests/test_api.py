@@ -32,7 +32,7 @@ def test_misspelt_options_are_refused(moog31, open_loop):
 
 
 def test_simulation_failure_is_a_clear_error(moog31, open_loop):
-    with pytest.raises(jaxsv.SimulationError, match=r"failed at t = .* after \d+ steps .*max_steps"):
+    with pytest.raises(jaxsv.SimulationError, match=r"failed after \d+ steps, past t = .* \(the last output time reached\) .*max_steps"):
         jaxsv.simulate(open_loop, moog31, jaxsv.signals.Step(2.5, start=1e-3), [0.0, 0.02],
                        settings=jaxsv.SolverSettings(max_steps=50))
 
