@@ -158,9 +158,9 @@ def plot_envelope(env, path, *, title: str = "", overwrite: bool = False, notes=
     am.plot(f, np.asarray(env.nominal.magnitude_dB), color="C3", lw=1.4, label="nominal")
     ap.plot(f, np.asarray(env.nominal.phase_deg), color="C3", lw=1.4)
     _reference_lines(am, ap)
-    for ax, (lo, hi), lab in ((am, env.bandwidth_3dB_Hz, "-3 dB bandwidth range"), (ap, env.bandwidth_90deg_Hz, "-90 deg bandwidth range")):
+    for ax, (lo, hi), lab in ((am, env.bandwidth_3dB_Hz, "-3 dB"), (ap, env.bandwidth_90deg_Hz, "-90 deg")):
         if np.isfinite(lo) and np.isfinite(hi):
-            ax.axvspan(lo, hi, color="C1", alpha=0.15, lw=0, label=lab)
+            ax.axvspan(lo, hi, color="C1", alpha=0.15, lw=0, label=f"{lab} bandwidth over the grid: {lo:.0f} to {hi:.0f} Hz")
     am.legend(fontsize=7, loc="lower left")
     ap.legend(fontsize=7, loc="lower left")
     if notes:

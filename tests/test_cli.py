@@ -70,13 +70,13 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, args, messag
 
 
 def test_blocked_port_currents_cluster_at_the_null():
-    """Pressure and leakage curves: the grid is ~7x finer at the null than evenly spaced, symmetric, ends kept."""
+    """Pressure and leakage curves: the grid is ~15x finer at the null than evenly spaced, symmetric, ends kept."""
     from jaxsv.cli.static import null_clustered
 
     x = null_clustered(-1e-5, 8e-3, 41)
     even = 2 * 8e-3 / 40
     assert x[0] == pytest.approx(-1e-5 - 8e-3) and x[-1] == pytest.approx(-1e-5 + 8e-3) and x[20] == pytest.approx(-1e-5)
-    assert np.all(np.diff(x) > 0) and np.diff(x)[19] < even / 6 and np.diff(x)[0] > even
+    assert np.all(np.diff(x) > 0) and np.diff(x)[19] < even / 12 and np.diff(x)[0] > even
 
 
 def test_listings(capsys):

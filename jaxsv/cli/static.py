@@ -18,10 +18,10 @@ from .common import (
     supply_pressure_Pa,
 )
 
-NULL_CLUSTER = 4.0
+NULL_CLUSTER = 5.0
 """Blocked-port curves (pressure, leakage) place their currents at null + span sinh(c u)/sinh(c)
-for evenly spaced u in [-1, 1]: about 1/7 of the even spacing at the null with c = 4, where the
-pressure gain and the leakage peak live."""
+for evenly spaced u in [-1, 1]: c / sinh(c) = 1/15 of the even spacing at the null with c = 5,
+where the pressure gain and the leakage peak (about 0.2 mA wide) live."""
 
 _CURVES = {
     "flow": "no-load flow Q_L against current (ports shorted, P_L = 0)",
