@@ -49,12 +49,17 @@ def to_display(name: str, values, si: str, override: dict | None = None):
 
 
 def check_writable(path, overwrite: bool = False) -> Path:
-    """Refuse to replace an existing file unless ``overwrite``; check the folder exists."""
+    """Refuse to replace an existing file unless ``overwrite``, to write over a folder, and to
+    write into a folder that is missing or not writable."""
     p = Path(path)
+    if p.is_dir():
+        raise FileExistsError(f"{p} is a folder; give a file name inside it")
     if p.exists() and not overwrite:
         raise FileExistsError(f"{p} exists; refusing to overwrite it (choose another name or pass --overwrite)")
-    if not p.parent.exists():
+    if not p.parent.is_dir():
         raise FileNotFoundError(f"folder {p.parent} does not exist")
+    if not os.access(p.parent, os.W_OK | os.X_OK):
+        raise PermissionError(f"cannot write into folder {p.parent} (permission denied)")
     return p
 
 

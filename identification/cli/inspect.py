@@ -46,7 +46,9 @@ def run_inspect(a) -> int:
     try:
         t = read_table(a.file, units=pairs(a.unit, "unit", last=True), columns=pairs(a.column, "column"))
     except BenchDataError as e:
-        raise InputError(str(e)) from None
+        from .fit import bench_error
+
+        raise bench_error(e) from None
     d = t.describe()
     if a.json:
         print(json.dumps(d, indent=2))
