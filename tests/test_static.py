@@ -311,18 +311,22 @@ def test_cli_datasheet_json_and_table(capsys):
     "args, message",
     [
         (["static", "--curve", "family", "--method", "quasi-static"], "no quasi-static method"),
-        (["static", "--curve", "flow", "--points", "1"], "--points must be at least 3"),
+        (["static", "--curve", "flow", "--points", "1"], "argument --points: must be >= 3"),
         (["static", "--curve", "flow", "--fault", "nozle=0.1"], "unknown fault 'nozle'"),
         (["static", "--curve", "flow", "--currents-mA", "2,4"], "apply to --curve family only"),
         (["static", "--curve", "family", "--currents-mA", "2,x"], "comma-separated numbers"),
-        (["datasheet", "--supply-pressure-MPa", "-3"], "--supply-pressure-MPa must be > 0"),
+        (["datasheet", "--supply-pressure-MPa", "-3"], "argument --supply-pressure-MPa: must be > 0"),
         (["datasheet", "--temperature-C", "900"], "outside its physical range"),
     ],
 )
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, args, message):
     out = tmp_path / "o.csv"
     extra = ["--output", str(out)] if args[0] == "static" else []
-    assert cli.main(args + extra) == 2
+    try:
+        rc = cli.main(args + extra)
+    except SystemExit as e:  # refused while the command line is read
+        rc = e.code
+    assert rc == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("jaxsv: error:") and message in err and "\n" not in err
     assert not out.exists()
