@@ -1,30 +1,35 @@
-"""Benchmark: jaxsv against scipy's solve_ivp on the same equations, from one run.
+"""Benchmark: jaxsv's simulation against the strongest baselines a performance-minded user would
+write, on the same equations, from one run.
 
-Prints, side by side:
+The model is the 12-state closed loop of seed 000 (a 50 ms step of the reference). The
+baselines share no code with jaxsv: `experiments/numba_reference.py` is a numba-compiled port of
+the independent NumPy model (`experiments/numpy_reference.py`), used as
 
-1. one 50 ms closed-loop step (the 12-state loop of seed 000), jaxsv after compilation against
-   scipy Radau, BDF and LSODA on the independent NumPy model (experiments/numpy_reference.py);
-2. a batch of operating-point and fault variants (temperature, supply pressure, nozzle clog,
-   feedback-spring stiffness) by one vmapped solve, against a loop of the fastest scipy method
-   over a random subset, scaled to the whole batch;
-3. compile times;
-4. the cost of one gradient of a loss with respect to every physical parameter, relative to
-   one forward solve: reverse mode through the solver (two checkpoint settings), the
-   variational equations integrated beside the state (``adjoint="sensitivity"``) and the
-   discrete adjoint of the recorded steps (``adjoint="discrete"``).
+* a compiled Tsitouras 5(4) loop with jaxsv's own step-size rule (PI, 0.4/0.3) and dense output,
+  one process over all cores (numba ``prange``) for batches;
+* ``scipy.integrate.odeint`` (LSODA) and ``solve_ivp`` (RK45, DOP853, Radau, BDF) with the
+  compiled right-hand side (and compiled Jacobian for the implicit ones), batches over all
+  cores (a process pool);
+* and, labelled as such, ``solve_ivp(Radau)`` on the interpreted NumPy model (what the earlier
+  version of this benchmark compared with).
 
-"Equal accuracy": every method is measured against a tight reference (Radau, rtol 1e-10) on the
-scaled states; each scipy method runs at the loosest tolerance (of 1e-4 ... 1e-9) whose error
-is no larger than jaxsv's at its default tolerance. The last line is the headline ratio: the
-batch's time per simulation against the fastest scipy method's.
+Equal accuracy by measurement: a tight reference (Radau, rtol 1e-11, compiled) gives each
+side's error (max over times and states of the scaled difference); each method runs over a
+tolerance sweep (a work-precision table and `experiments/results/benchmark_simulate_wp.png`)
+and is charged the time at which it reaches jaxsv's error at its default tolerance
+(log-log interpolation between the sweep's points). Every time is the median of at least
+three calls, wall and CPU (all threads); compile times are reported and enter an end-to-end
+ratio. The last two lines name the strongest baseline and the ratio against it.
 
-    python -m experiments.benchmark_simulate            # 1000 variants, 50 in the scipy loop
-    python -m experiments.benchmark_simulate --quick    # 200 variants, 10 in the loop, 2 gradient forms (< 2 min)
+    python -m experiments.benchmark_simulate            # 1000 variants
+    python -m experiments.benchmark_simulate --quick    # 200 variants, two gradient forms (about 2 min)
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
+import os
 import time
 
 import jax
@@ -33,17 +38,20 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from scipy.integrate import solve_ivp  # noqa: E402
+from scipy.integrate import odeint, solve_ivp  # noqa: E402
 
 import jaxsv  # noqa: E402
-from experiments.common import timed  # noqa: E402
+from experiments import numba_reference as nb  # noqa: E402
+from experiments.common import RESULTS, measure, timed  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
 from jaxsv import parameters as P  # noqa: E402
 from jaxsv.signals import Step  # noqa: E402
 
 T_END, T_STEP, V_REF = 0.05, 1e-3, 0.5
 TS = np.linspace(0.0, T_END, 201)
-SCIPY_TOLS = [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]
+SWEEP = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)  # relative tolerances; atol = rtol * 1e-2 on scaled states, as jaxsv
+JAXSV_RTOL = 1e-6  # jaxsv's default
+CORES = os.cpu_count() or 1
 
 
 def variant(p, temperature_C, pressure_psi, clog, kf_scale):
@@ -53,57 +61,117 @@ def variant(p, temperature_C, pressure_psi, clog, kf_scale):
     return P.replace(p, "feedback_spring.Kf", P.get(p, "feedback_spring.Kf") * kf_scale)
 
 
-def scipy_solve(params, method, rtol):
-    ref = TwoStageReference(flat_values(params), loop="closed", signal=lambda t: V_REF if t >= T_STEP else 0.0)
-    f, z0, scale = ref.scaled()
-    sol = solve_ivp(f, (0.0, T_END), z0, method=method, t_eval=TS, rtol=rtol, atol=rtol * 1e-2, first_step=1e-7)
-    if not sol.success:
-        raise RuntimeError(f"scipy {method} failed: {sol.message}")
-    return sol.y.T, scale
+# ---- baselines (module level, so that pool workers can run them) ------------------------------
+
+def compiled_solve(args):
+    """One compiled-RHS scipy solve: (P, scale, x0, method, rtol) -> scaled states at TS."""
+    Pv, sc, x0, method, rtol = args
+    z0, extra = x0 / sc, (Pv, sc, V_REF, T_STEP)
+    if method == "odeint":
+        # odeint cannot be told of the jump: split at it, as one would
+        z1 = odeint(nb.scaled_rhs, z0, TS[TS <= T_STEP], args=extra, Dfun=nb.scaled_jacobian, rtol=rtol, atol=rtol * 1e-2,
+                    mxstep=100000)
+        rest = np.concatenate([[T_STEP], TS[TS > T_STEP]])
+        z2 = odeint(nb.scaled_rhs, z1[-1], rest, args=extra, Dfun=nb.scaled_jacobian, rtol=rtol, atol=rtol * 1e-2,
+                    mxstep=100000)
+        return np.vstack([z1, z2[1:]])
+    f = lambda t, z: nb.scaled_rhs(z, t, *extra)
+    jac = (lambda t, z: nb.scaled_jacobian(z, t, *extra)) if method in ("Radau", "BDF") else None
+    kw = {"jac": jac} if jac is not None else {}
+    out = []
+    for lo, hi in ((0.0, T_STEP), (T_STEP, T_END)):
+        sel = TS[(TS >= lo) & (TS <= hi)] if lo == 0.0 else TS[(TS > lo) & (TS <= hi)]
+        sol = solve_ivp(f, (lo, hi), z0, method=method, t_eval=sel, rtol=rtol, atol=rtol * 1e-2, dense_output=True, **kw)
+        if not sol.success:
+            raise RuntimeError(f"scipy {method} failed: {sol.message}")
+        out.append(sol.y.T)
+        z0 = sol.sol(hi)
+    return np.vstack(out)
+
+
+def compiled_solve_cpu(args):
+    """:func:`compiled_solve` and the CPU seconds it took in its worker process."""
+    c0 = time.process_time()
+    z = compiled_solve(args)
+    return z, time.process_time() - c0
+
+
+def interpreted_radau(values, rtol):
+    ref = TwoStageReference(values, loop="closed", signal=lambda t: V_REF if t >= T_STEP else 0.0)
+    f, z0, _ = ref.scaled()
+    sol = solve_ivp(f, (0.0, T_END), z0, method="Radau", t_eval=TS, rtol=rtol, atol=rtol * 1e-2, first_step=1e-7)
+    return sol.y.T
+
+
+def numba_tsit5(Pv, sc, x0, rtol):
+    return nb.tsit5_solve(x0 / sc, TS, Pv, sc, V_REF, T_STEP, rtol, rtol * 1e-2, 200000)[0]
+
+
+def at_error(errors, times, target):
+    """Time a method needs for ``target`` error, interpolated log-log over its sweep (clamped)."""
+    e, t = np.log(np.asarray(errors)), np.log(np.asarray(times))
+    order = np.argsort(e)
+    return float(np.exp(np.interp(np.log(target), e[order], t[order])))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="200 variants, 10 in the scipy loop, two gradient forms (under two minutes)")
+    ap.add_argument("--quick", action="store_true", help="200 variants, two gradient forms (about two minutes)")
     ap.add_argument("--batch", type=int, default=None, help="number of variants [1000, quick 200]")
-    ap.add_argument("--loop", type=int, default=None, help="variants in the scipy loop [50, quick 10]")
     a = ap.parse_args()
     n_batch = a.batch or (200 if a.quick else 1000)
-    n_loop = a.loop or (10 if a.quick else 50)
     rng = np.random.default_rng(0)
 
     p0 = jaxsv.load_params("moog31")
+    values = flat_values(p0)
+    Pv, sc, x0 = nb.parameter_vector(values)
     system = jaxsv.ClosedLoop(jaxsv.TwoStageValve())
     sig = Step(V_REF, start=T_STEP)
     ts = jnp.asarray(TS)
-    print(f"jaxsv {jaxsv.__version__}, jax {jax.__version__}, {jax.device_count()} device(s) [{jax.devices()[0].platform}]")
+    print(f"jaxsv {jaxsv.__version__}, jax {jax.__version__}, {jax.device_count()} device(s) [{jax.devices()[0].platform}], "
+          f"{CORES} cores; load average {os.getloadavg()[0]:.1f}")
     print(f"model: 12-state closed loop (seed 000), {T_END * 1e3:.0f} ms step of {V_REF} V, {TS.size} output times\n")
 
-    # ---- 1. one solve --------------------------------------------------------------------
-    z_ref, scale = scipy_solve(p0, "Radau", 1e-10)
-    run = lambda: jaxsv.simulate(system, p0, sig, ts).states
-    t_compile, _ = timed(run)
-    t_jax, x = timed(run, repeat=5)
-    err_jax = float(np.max(np.abs(np.asarray(x) / scale - z_ref)))
-    print("1. one closed-loop step (time after compilation; error = max |x - x_ref| / scale)")
-    print(f"   {'jaxsv tsit5 (rtol 1e-6)':34s} {t_jax * 1e3:9.1f} ms   error {err_jax:.1e}")
-    scipy_best = {}
-    for method in ("Radau", "BDF", "LSODA"):
-        chosen = None
-        for tol in SCIPY_TOLS:
-            z, _ = scipy_solve(p0, method, tol)
-            e = float(np.max(np.abs(z - z_ref)))
-            if e <= err_jax:
-                chosen = (tol, e)
-                break
-        tol, e = chosen if chosen else (SCIPY_TOLS[-1], e)
-        t, _ = timed(lambda: scipy_solve(p0, method, tol))
-        scipy_best[method] = (t, tol)
-        print(f"   {f'scipy {method} (rtol {tol:g})':34s} {t * 1e3:9.1f} ms   error {e:.1e}   ratio {t / t_jax:6.1f}x")
-    fastest = min(scipy_best, key=lambda m: scipy_best[m][0])
-    t_scipy1, tol_scipy = scipy_best[fastest]
+    # ---- 1. one solve: work-precision ------------------------------------------------------
+    z_ref = compiled_solve((Pv, sc, x0, "Radau", 1e-11))
+    err = lambda z: float(np.max(np.abs(np.asarray(z) - z_ref)))
+    nb_compile = timed(lambda: numba_tsit5(Pv, sc, x0, 1e-6))[0]  # compile, or load numba's on-disk cache
+    methods = {
+        "jaxsv tsit5": lambda r: np.asarray(jaxsv.simulate(system, p0, sig, ts, settings=jaxsv.SolverSettings(rtol=r, atol=r * 1e-2)).states) / sc,
+        "numba tsit5 loop": lambda r: numba_tsit5(Pv, sc, x0, r),
+        "odeint LSODA, numba RHS+Jac": lambda r: compiled_solve((Pv, sc, x0, "odeint", r)),
+        "solve_ivp RK45, numba RHS": lambda r: compiled_solve((Pv, sc, x0, "RK45", r)),
+        "solve_ivp DOP853, numba RHS": lambda r: compiled_solve((Pv, sc, x0, "DOP853", r)),
+        "solve_ivp Radau, numba RHS+Jac": lambda r: compiled_solve((Pv, sc, x0, "Radau", r)),
+        "solve_ivp BDF, numba RHS+Jac": lambda r: compiled_solve((Pv, sc, x0, "BDF", r)),
+    }
+    t0 = time.perf_counter()
+    methods["jaxsv tsit5"](JAXSV_RTOL)
+    jax_compile_single = time.perf_counter() - t0
+    table = {}
+    print("1. one closed-loop step: work-precision (error = max |z - z_ref| on scaled states; median of 3, wall ms)")
+    print(f"   {'method':34s}" + "".join(f"  rtol {r:7.0e}" for r in SWEEP))
+    for name, run in methods.items():
+        rows = []
+        for r in SWEEP:
+            run(r)  # warm
+            m = measure(lambda run=run, r=r: run(r), repeat=3)
+            rows.append((err(m.result), m.wall, m.cpu))
+        table[name] = rows
+        print(f"   {name:34s}" + "".join(f"  {w * 1e3:6.1f} ms   " for _, w, _ in rows))
+        print(f"   {'':34s}" + "".join(f"  err {e:7.1e}  " for e, _, _ in rows))
+    target = table["jaxsv tsit5"][SWEEP.index(JAXSV_RTOL)][0]
+    t_interp = measure(lambda: interpreted_radau(values, 1e-6), repeat=3)
+    print(f"   {'solve_ivp Radau, interpreted RHS':34s}  {t_interp.wall * 1e3:6.1f} ms at rtol 1e-6, err {err(t_interp.result):.1e} "
+          "(the earlier benchmark's baseline)")
+    matched = {name: at_error([e for e, _, _ in rows], [w for _, w, _ in rows], target) for name, rows in table.items()}
+    t_jax1 = matched["jaxsv tsit5"]
+    print(f"\n   at jaxsv's error at its default tolerance ({target:.1e}), interpolated over each sweep:")
+    for name, t in sorted(matched.items(), key=lambda kv: kv[1]):
+        print(f"   {name:34s} {t * 1e3:8.2f} ms   jaxsv / this = {t_jax1 / t:6.2f}")
+    _plot_work_precision(table, target)
 
-    # ---- 2. batch of variants ------------------------------------------------------------
+    # ---- 2. batch of variants --------------------------------------------------------------
     draws = np.column_stack([
         rng.uniform(10.0, 90.0, n_batch),      # temperature [C]
         rng.uniform(1000.0, 3000.0, n_batch),  # supply [psi]
@@ -111,28 +179,89 @@ def main():
         rng.uniform(0.8, 1.2, n_batch),        # feedback-spring stiffness factor [-]
     ])
     batch = jax.vmap(lambda d: variant(p0, *d))(jnp.asarray(draws))
-    run_b = lambda: jaxsv.simulate_batch(system, batch, sig, ts).states
-    t_compile_b, _ = timed(run_b)
-    t_b, xb = timed(run_b, repeat=2)
-    ok = int(jnp.sum(jnp.all(jnp.isfinite(xb), axis=(1, 2))))
-    subset = rng.choice(n_batch, size=n_loop, replace=False)
+    vecs = [nb.parameter_vector(flat_values(jax.tree_util.tree_map(lambda leaf: leaf[i], batch))) for i in range(n_batch)]
+    Pb, Sb, Xb = (np.stack([v[k] for v in vecs]) for k in range(3))
+    run_b = lambda: jaxsv.simulate_batch(system, batch, sig, ts)
     t0 = time.perf_counter()
-    errs = []
-    for i in subset:
-        pi = jax.tree_util.tree_map(lambda leaf: leaf[i], batch)
-        z, sc = scipy_solve(pi, fastest, tol_scipy)
-        errs.append(float(np.max(np.abs(np.asarray(xb[i]) / sc - z))))
-    t_loop = (time.perf_counter() - t0) / n_loop
-    per_sim = t_b / n_batch
-    print(f"\n2. {n_batch} variants (10-90 C, 1000-3000 psi, clog 0-30 %, K_f +-20 %): {ok}/{n_batch} solved")
-    print(f"   {'jaxsv vmap, one batch':34s} {t_b:9.2f} s total   {per_sim * 1e3:8.2f} ms per simulation")
-    print(f"   {f'scipy {fastest} loop ({n_loop} drawn, scaled)':34s} {t_loop * n_batch:9.2f} s total   {t_loop * 1e3:8.2f} ms per simulation")
-    print(f"   largest difference jaxsv batch vs scipy on the subset: {max(errs):.1e} (scaled states)")
+    rb = jax.block_until_ready(run_b())
+    jax_first_batch = time.perf_counter() - t0
+    jb = measure(run_b, repeat=3)
+    zb = np.asarray(jb.result.states) / Sb[:, None, :]
+    ok = int(np.sum(np.asarray(rb.ok)))
+    # tight reference for every point: the compiled loop at rtol 1e-11 (checked against Radau 1e-11 at the nominal point)
+    z_tight, _ = nb.tsit5_batch(Xb / Sb, TS, Pb, Sb, V_REF, T_STEP, 1e-11, 1e-13, 10_000_000)
+    tight_check = err(numba_tsit5(Pv, sc, x0, 1e-11))
+    e_jax = np.max(np.abs(zb - z_tight), axis=(1, 2))
 
-    # ---- 3. compile times ----------------------------------------------------------------
-    print("\n3. compile (first call minus a warm call)")
-    print(f"   single solve {t_compile - t_jax:6.1f} s    batch {t_compile_b - t_b:6.1f} s")
+    nb.tsit5_batch(Xb[:2] / Sb[:2], TS, Pb[:2], Sb[:2], V_REF, T_STEP, 1e-6, 1e-8, 200000)  # compile
+    # the compiled loop at the tolerance that matches jaxsv's batch error (same rule and tableau: same tolerance)
+    nbm = measure(lambda: nb.tsit5_batch(Xb / Sb, TS, Pb, Sb, V_REF, T_STEP, JAXSV_RTOL, JAXSV_RTOL * 1e-2, 200000), repeat=3)
+    e_nb = np.max(np.abs(nbm.result[0] - z_tight), axis=(1, 2))
+    # odeint over all cores, at the tolerance that matched at the nominal point (nearest sweep point no looser)
+    lsoda_rows = table["odeint LSODA, numba RHS+Jac"]
+    tol_lsoda = next((r for r, (e, _, _) in zip(SWEEP, lsoda_rows) if e <= target), SWEEP[-1])
+    jobs = [(Pb[i], Sb[i], Xb[i], "odeint", tol_lsoda) for i in range(n_batch)]
+    with mp.get_context("spawn").Pool(CORES) as pool:
+        pool.map(compiled_solve, jobs[:CORES])  # workers import and load numba's cache
+        w0 = time.perf_counter()
+        done = pool.map(compiled_solve_cpu, jobs, chunksize=max(1, n_batch // (8 * CORES)))
+        w_lsoda = time.perf_counter() - w0
+    z_lsoda = np.stack([z for z, _ in done])
+    cpu_lsoda = sum(c for _, c in done)  # the workers' CPU (not this process's)
+    e_lsoda = np.max(np.abs(z_lsoda - z_tight), axis=(1, 2))
 
+    print(f"\n2. {n_batch} variants (10-90 C, 1000-3000 psi, clog 0-30 %, K_f +-20 %): jaxsv {ok}/{n_batch} solved")
+    print(f"   tight reference per point: compiled tsit5 at rtol 1e-11 (its own error at the nominal point {tight_check:.1e})")
+    print(f"   {'method':40s} {'wall [s]':>9s} {'CPU [s]':>9s} {'per sim [ms]':>13s} {'max error':>10s} {'median error':>13s}")
+    rows = [("jaxsv vmap, one batch", jb.wall, jb.cpu, e_jax),
+            (f"numba tsit5 loop, prange on {CORES} cores", nbm.wall, nbm.cpu, e_nb),
+            (f"odeint LSODA (rtol {tol_lsoda:g}), {CORES} processes", w_lsoda, cpu_lsoda, e_lsoda)]
+    for name, w, c, e in rows:
+        print(f"   {name:40s} {w:9.2f} {c:9.2f} {w / n_batch * 1e3:13.3f} {np.max(e):10.1e} {np.median(e):13.1e}")
+    baselines = {name: (w, c) for name, w, c, _ in rows[1:]}
+    strongest = min(baselines, key=lambda k: baselines[k][0])
+    w_s, c_s = baselines[strongest]
+    print(f"   jaxsv against {strongest}: wall {w_s / jb.wall:.2f}x, per core-second {c_s / jb.cpu:.2f}x;"
+          f" against odeint: wall {w_lsoda / jb.wall:.2f}x")
+
+    # ---- 3. compile times -------------------------------------------------------------------
+    print("\n3. compile (first call minus a warm call) and end to end")
+    print(f"   jaxsv single solve {jax_compile_single - t_jax1:6.1f} s    jaxsv batch {jax_first_batch - jb.wall:6.1f} s    "
+          f"numba tsit5 first call {nb_compile:.1f} s (compiles once, then loads numba's on-disk cache)")
+    print(f"   batch end to end (first call): jaxsv {jax_first_batch:.1f} s against {strongest} {w_s:.1f} s: {w_s / jax_first_batch:.2f}x")
+
+    grad_ratio = _gradients(p0, system, sig, ts, a.quick)
+
+    speedup = w_s / jb.wall
+    print(f"\nsummary: one solve at equal error {t_jax1 * 1e3:.1f} ms against the compiled loop's {matched['numba tsit5 loop'] * 1e3:.1f} ms "
+          f"({matched['numba tsit5 loop'] / t_jax1:.2f}x); batch {speedup:.2f}x wall, {c_s / jb.cpu:.2f}x per core-second against "
+          f"{strongest} (floor 2x per core-second, goal 4x); gradient {grad_ratio:.2f}x a forward solve (target <= 2x)")
+    print(f"baseline: {strongest}, compiled right-hand side, {CORES} cores, matched error")
+    print(f"speedup: {speedup:.2f}x")
+
+
+def _plot_work_precision(table, target):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name, rows in table.items():
+        ax.loglog([e for e, _, _ in rows], [w * 1e3 for _, w, _ in rows], "o-", label=name, lw=2.5 if name.startswith("jaxsv") else 1.2)
+    ax.axvline(target, color="0.5", ls=":", label=f"jaxsv's error at rtol {JAXSV_RTOL:g}")
+    ax.set_xlabel("max error on scaled states against Radau rtol 1e-11")
+    ax.set_ylabel("wall time per solve [ms] (median of 3)")
+    ax.set_title("work-precision, one 50 ms closed-loop step (seed 000)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    fig.savefig(RESULTS / "benchmark_simulate_wp.png", dpi=120)
+    print(f"   wrote {RESULTS / 'benchmark_simulate_wp.png'}")
+
+
+def _gradients(p0, system, sig, ts, quick):
     # ---- 4. gradient with respect to every physical parameter -----------------------------
     names = P.names(p0)
     theta0 = jnp.array([float(P.get(p0, n)) for n in names])
@@ -148,19 +277,20 @@ def main():
                       ("reverse mode, checkpoints=4096", jaxsv.SolverSettings(checkpoints=4096)),
                       ("variational equations (adjoint=sensitivity)", jaxsv.SolverSettings(adjoint="sensitivity")),
                       ("discrete adjoint (adjoint=discrete)", jaxsv.SolverSettings(adjoint="discrete")))
-    if a.quick:  # the reference and the fastest: two compilations fewer
+    if quick:  # the reference and the fastest: two compilations fewer
         configurations = configurations[:1] + configurations[-1:]
     fns = {"forward solve + loss": jax.jit(lambda th: loss(th, jaxsv.SolverSettings()))}
     fns.update({label: jax.jit(jax.grad(lambda th, st=st: loss(th, st))) for label, st in configurations})
     values = {label: jax.block_until_ready(f(theta0)) for label, f in fns.items()}  # compile
     # interleaved rounds, the best of each: a burst of load on this shared machine then hits
     # every candidate alike instead of one (the forward solve's timing is every ratio's divisor)
-    best = {label: np.inf for label in fns}
+    rounds = {label: [] for label in fns}
     for _ in range(5):
         for label, f in fns.items():
-            best[label] = min(best[label], timed(lambda f=f: f(theta0))[0])
+            rounds[label].append(timed(lambda f=f: f(theta0))[0])
+    best = {label: float(np.median(v)) for label, v in rounds.items()}
     t_fwd = best["forward solve + loss"]
-    print(f"\n4. gradient (jax.grad) of a loss with respect to all {len(names)} physical parameters (best of 5 interleaved rounds)")
+    print(f"\n4. gradient (jax.grad) of a loss with respect to all {len(names)} physical parameters (median of 5 interleaved rounds)")
     print(f"   {'forward solve + loss':42s} {t_fwd * 1e3:9.1f} ms")
     grad_ratio, g_ref = None, values[configurations[0][0]]
     for label, _ in configurations:
@@ -169,11 +299,7 @@ def main():
         agree = float(jnp.max(jnp.abs(gv - g_ref)) / jnp.max(jnp.abs(g_ref)))
         print(f"   {label:42s} {t_g * 1e3:9.1f} ms   {t_g / t_fwd:5.2f}x the forward solve   (differs from the first by {agree:.0e})")
         grad_ratio = t_g / t_fwd if grad_ratio is None else min(grad_ratio, t_g / t_fwd)
-
-    speedup = t_loop / per_sim
-    print(f"\nsummary: one solve {t_scipy1 / t_jax:.1f}x faster than scipy {fastest}; batch {speedup:.0f}x per simulation "
-          f"(target 50x); gradient {grad_ratio:.2f}x a forward solve (target 3x)")
-    print(f"speedup: {speedup:.1f}x")
+    return grad_ratio
 
 
 if __name__ == "__main__":

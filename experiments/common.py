@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 
@@ -46,6 +47,27 @@ def batch_columns(result, names, labels) -> dict:
 def write_note(path: Path, title: str, body: str) -> None:
     path.write_text(f"# {title}\n\n{body.strip()}\n")
     print(f"wrote {path}")
+
+
+class Timing(NamedTuple):
+    """Median wall-clock and process-CPU seconds of repeated calls (CPU counts every thread,
+    so ``cpu / wall`` is the number of cores a call kept busy)."""
+
+    wall: float
+    cpu: float
+    result: object
+
+
+def measure(fn, repeat=3) -> Timing:
+    """Median wall and CPU time of ``repeat`` calls of ``fn`` (after any warm-up the caller did),
+    waiting for JAX; the same statistic for every side of a benchmark."""
+    walls, cpus, out = [], [], None
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        out = jax.block_until_ready(fn())
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return Timing(float(np.median(walls)), float(np.median(cpus)), out)
 
 
 def timed(fn, repeat=1):

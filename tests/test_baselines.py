@@ -1,0 +1,58 @@
+"""The benchmarks' compiled baseline computes what jaxsv computes: the numba port of the
+closed loop (experiments/numba_reference.py) against jaxsv's own right-hand side at random
+states, and its Tsit5 loop against jaxsv's solve and against a tight reference."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxsv
+from jaxsv.signals import Step
+
+nb = pytest.importorskip("experiments.numba_reference", reason="numba is installed with the test extra")
+from experiments.numpy_reference import flat_values  # noqa: E402
+
+V_REF, T_STEP = 0.5, 1e-3
+
+
+@pytest.fixture(scope="module")
+def vectors(moog31):
+    p = jaxsv.apply_fault(moog31, "nozzle_clog_left", 0.15)  # off the symmetric null, so asymmetries show
+    return p, nb.parameter_vector(flat_values(p))
+
+
+def test_compiled_rhs_equals_jaxsv_rhs_at_random_states(vectors, closed_loop):
+    p, (Pv, scale, x0) = vectors
+    assert closed_loop.state_names == ("current", "theta", "omega", "x_v", "v_v", "P1", "P2", "x_p", "v_p", "P_A", "P_B", "e_p")
+    np.testing.assert_allclose(np.asarray(closed_loop.state_scales(p)), scale, rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(closed_loop.initial_state(p)), x0, rtol=1e-14)
+    rng = np.random.default_rng(7)
+    d = np.empty(12)
+    for _ in range(25):
+        x = x0 + scale * rng.uniform(-0.4, 0.4, 12)
+        t = rng.uniform(0.0, 2e-3)
+        nb.rhs(t, x, Pv, V_REF, T_STEP, d)
+        u = {"reference": V_REF if t >= T_STEP else 0.0, "load_force": 0.0}
+        dj = np.asarray(closed_loop.rhs(t, jnp.asarray(x), u, p))
+        # relative to |dx/dt| plus the state's scale per second, so near-zero rates do not divide by zero
+        assert np.max(np.abs(d - dj) / (np.abs(dj) + scale)) < 1e-12
+
+
+def test_compiled_tsit5_matches_jaxsv_and_the_tight_reference(vectors, closed_loop):
+    p, (Pv, scale, x0) = vectors
+    ts = np.linspace(0.0, 0.02, 81)
+    z_nb, accepted, rejected = nb.tsit5_solve(x0 / scale, ts, Pv, scale, V_REF, T_STEP, 1e-6, 1e-8, 200000)
+    z_tight, *_ = nb.tsit5_solve(x0 / scale, ts, Pv, scale, V_REF, T_STEP, 1e-11, 1e-13, 10_000_000)
+    res = jaxsv.simulate(closed_loop, p, Step(V_REF, start=T_STEP), jnp.asarray(ts))
+    z_jax = np.asarray(res.states) / scale
+    e_nb, e_jax = np.max(np.abs(z_nb - z_tight)), np.max(np.abs(z_jax - z_tight))
+    # the same tableau and step rule at the same tolerance: errors alike (within 3x), both at the 1e-6 level
+    assert e_nb < 2e-5 and e_jax < 2e-5
+    assert 1 / 3 < e_nb / e_jax < 3
+    assert float(np.max(np.abs(z_nb - z_jax))) < 2e-5
+    assert accepted > 100 and rejected >= 0
+    # the batch over cores gives the single solves' result
+    zb, steps = nb.tsit5_batch(np.stack([x0 / scale] * 2), ts, np.stack([Pv] * 2), np.stack([scale] * 2), V_REF, T_STEP,
+                               1e-6, 1e-8, 200000)
+    np.testing.assert_array_equal(zb[1], z_nb)
+    assert steps[0] == accepted + rejected
