@@ -1,6 +1,12 @@
 """Benchmark: jaxsv's fit against scipy.optimize.least_squares driving solve_ivp with
 finite-difference Jacobians, on the same data and model, from one run.
 
+The headline is against the strongest baseline: ``least_squares`` on the numba-compiled model
+(experiments/numba_reference.py), configurations c (the compiled Tsit5 loop, jaxsv's method
+and fit tolerance, the Jacobian's simulations on all cores) and d (``odeint`` LSODA with the
+compiled right-hand side and Jacobian). Configurations a and b below use the interpreted NumPy
+model and stay as labelled rows.
+
 Problem (the time-domain fit of tests/test_fit.py, with noise): the open-loop two-stage valve
 (moog31, current drive, open ports) answering a 4 mA current step at 1 ms; 20 ms of spool
 position x_v and load flow Q_L at 201 samples, simulated by jaxsv at rtol 1e-10 with white
@@ -83,7 +89,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
 
@@ -92,10 +100,11 @@ jax.config.update("jax_enable_x64", True)
 import equinox as eqx  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from scipy.integrate import solve_ivp  # noqa: E402
+from scipy.integrate import odeint, solve_ivp  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
 import jaxsv  # noqa: E402
+from experiments import numba_reference as nb  # noqa: E402
 from experiments.common import timed  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
 from identification import TimeDomain, fit, fit_settings  # noqa: E402
@@ -111,6 +120,8 @@ SCIPY_METHODS = ("LSODA", "RK45", "DOP853", "BDF", "Radau")
 SCIPY_TOLS = [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11]
 REFERENCE_RTOL = 1e-11
 BEST = ("LSODA", 1e-8, 1e-5)  # configuration b: method, rtol, diff_step
+# the compiled baselines (numba right-hand side): c, jaxsv's own method and tolerance; d, LSODA as b
+COMPILED = {"c": ("tsit5", 1e-8, 1e-5), "d": ("odeint", 1e-8, 1e-5)}
 SAME_COST, SAME_SE = 1e-5, 0.05  # "the same accuracy": relative cost, estimates in standard errors
 STOP = dict(ftol=1e-8, xtol=1e-8, gtol=1e-8)  # both sides' stop tests: scipy's defaults (jaxsv's fit defaults to ftol 1e-10)
 
@@ -173,6 +184,46 @@ class ScipyModel:
     def residuals(self, z):
         y = self.outputs(theta_np(self.fp, z))
         return np.concatenate([(y[k] - self.measured[k]) / self.noise[k] for k in self.measured])
+
+
+class CompiledModel(ScipyModel):
+    """The scipy side with the right-hand side compiled (experiments/numba_reference.py):
+    ``method`` "odeint" (LSODA with the compiled Jacobian) or "tsit5" (the compiled Tsit5 loop,
+    jaxsv's method and step rule). :meth:`jacobian` is scipy's 2-point difference quotient
+    (the same relative step rule as ``least_squares(diff_step=...)``) with the columns' simulations
+    run on all cores (the compiled loop releases the GIL), so both sides use every core."""
+
+    def __init__(self, *args, diff_step=1e-5, pool=None, **kw):
+        super().__init__(*args, **kw)
+        self.diff_step, self.pool, self._last = diff_step, pool, None
+
+    def outputs(self, theta, method=None, rtol=None):
+        method, rtol = method or self.method, rtol or self.rtol
+        Pv, sc, x0 = nb.open_current_vector(self.values_at(theta))
+        ts, z0 = self.ts, x0 / sc
+        if method == "tsit5":
+            Z = nb.tsit5_solve(z0, ts, Pv, sc, I_STEP, T_STEP, rtol, rtol * 1e-2, 200000)[0]
+        else:  # odeint in two segments split at the step, as the interpreted configuration
+            extra = (Pv, sc, I_STEP, T_STEP)
+            kw = dict(args=extra, Dfun=nb.scaled_jacobian, rtol=rtol, atol=rtol * 1e-2, mxstep=100000)
+            before, after = ts[ts < T_STEP], ts[ts >= T_STEP]
+            z1 = odeint(nb.scaled_rhs, z0, np.r_[before, T_STEP], **kw)
+            z2 = odeint(nb.scaled_rhs, z1[-1], np.r_[T_STEP, after] if after[0] > T_STEP else after, **kw)
+            Z = np.vstack([z1[:-1], z2[1:] if after[0] > T_STEP else z2])
+        self.simulations += 1
+        return {"x_v": Z[:, 2] * sc[2], "Q_L": nb.load_flow(Z, ts, Pv, sc, I_STEP, T_STEP)}
+
+    def residuals(self, z):
+        r = super().residuals(z)
+        self._last = (np.array(z, copy=True), r)
+        return r
+
+    def jacobian(self, z):
+        z = np.asarray(z, dtype=float)
+        f0 = self._last[1] if self._last is not None and np.array_equal(self._last[0], z) else self.residuals(z)
+        h = self.diff_step * np.where(z >= 0, 1.0, -1.0) * np.maximum(1.0, np.abs(z))
+        cols = lambda j: (self.residuals(z + h[j] * np.eye(z.size)[j]) - f0) / h[j]
+        return np.column_stack(list(self.pool.map(cols, range(z.size))))
 
 
 def clocked(fn):
@@ -243,6 +294,13 @@ def main():
     t_sim_scipy, tol_a, _ = candidates[method_a]
     t_b, y_b = timed(lambda: probe.outputs(theta_np(fp, z0), method=BEST[0], rtol=BEST[1]))
     print(f"   {f'scipy {BEST[0]} (rtol {BEST[1]:g})':28s} {t_b * 1e3:8.1f} ms   error {err(y_b):.1e}   (configuration b)")
+    pool = ThreadPoolExecutor(os.cpu_count() or 1)
+    compiled = {key: CompiledModel(values, fp, ts, measured, noise, method, tol, diff_step=step, pool=pool)
+                for key, (method, tol, step) in COMPILED.items()}
+    for key, model in compiled.items():
+        model.outputs(theta_np(fp, z0))  # compile, or load numba's cache
+        t, y = timed(lambda model=model: model.outputs(theta_np(fp, z0)), repeat=3)
+        print(f"   {f'compiled {model.method} (rtol {model.rtol:g})':28s} {t * 1e3:8.1f} ms   error {err(y):.1e}   (configuration {key})")
 
     # ---- 2. the fits -----------------------------------------------------------------------
     rows = []
@@ -263,6 +321,13 @@ def main():
         scipy_fits[key] = (t, c, ls, est, model.simulations)
         label = f"{key}. scipy trf + {method} {tol:g}" + (f", step {step:g}" if step else "")
         rows.append((label, t, c, ls.njev, f"{model.simulations}", ls.cost, est))
+    for key, model in compiled.items():
+        model.simulations = 0
+        t, c, ls = clocked(lambda model=model: least_squares(model.residuals, z0, jac=model.jacobian, method="trf", x_scale="jac", **STOP))
+        est = theta_np(fp, ls.x)
+        scipy_fits[key] = (t, c, ls, est, model.simulations)
+        cores = f", Jacobian on {os.cpu_count()} threads" if model.method == "tsit5" else ""
+        rows.append((f"{key}. scipy trf + compiled {model.method} {model.rtol:g}{cores}", t, c, ls.njev, f"{model.simulations}", ls.cost, est))
 
     print(f"\n2. the fits ({len(free)} parameters, {experiment.size} residuals; cost = 0.5 sum r^2; error = max |estimate / truth - 1|)")
     print(f"   {'method':38s} {'wall [s]':>9s} {'CPU [s]':>8s} {'iter.':>6s} {'simulations':>17s} {'final cost':>16s} {'error':>9s}")
@@ -312,9 +377,13 @@ def main():
         print(line)
 
     # ---- headline ------------------------------------------------------------------------------
-    if counting:
+    strong = {k: v for k, v in counting.items() if k in COMPILED}
+    if strong:
+        key = min(strong, key=strong.get)
+        note = f"the fastest compiled-baseline fit to the same accuracy ({key})"
+    elif counting:
         key = min(counting, key=counting.get)
-        note = f"scipy's fastest fit to the same accuracy ({key})"
+        note = f"no compiled-baseline fit reached the same accuracy; the fastest that did ({key})"
     else:
         key = min(scipy_fits)
         note = f"NO scipy fit reached the same accuracy; ratio of fit {key}"
@@ -322,8 +391,11 @@ def main():
     print(f"\nsummary: {note} {scipy_fits[key][0]:.1f} s against jaxsv's {t_jax:.2f} s after compilation "
           f"(CPU time {scipy_fits[key][1] / c_jax:.1f}x; against the first call, {t_first:.1f} s: {scipy_fits[key][0] / t_first:.1f}x); "
           + (f"equal simulation accuracy (a) {scipy_fits['a'][0] / t_jax:.1f}x; " if "a" in scipy_fits else "")
-          + f"target 20x {'met' if speedup >= 20 else 'NOT met'}; "
+          + f"interpreted scipy (b) {scipy_fits['b'][0] / t_jax:.1f}x; floor 3x, goal 10x against the compiled baseline; "
           f"this run took {time.perf_counter() - t_run:.0f} s")
+    method_k = compiled[key].method if key in compiled else configurations[key][0]
+    print(f"baseline: scipy least_squares (trf, 2-point Jacobian) + {method_k}"
+          + (" with the numba-compiled right-hand side" if key in compiled else " with the interpreted NumPy right-hand side"))
     print(f"speedup: {speedup:.1f}x")
 
 

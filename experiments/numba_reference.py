@@ -64,6 +64,13 @@ def parameter_vector(values: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return p, ref.scales(), ref.initial_state()
 
 
+def open_current_vector(values: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """As :func:`parameter_vector`, for the current-driven valve on open ports (6 states:
+    theta, omega, x_v, v_v, P1, P2)."""
+    p, scale, x0 = parameter_vector(values)
+    return p, scale[1:7], x0[1:7]
+
+
 @numba.njit(cache=True, inline="always")
 def _ramp(x, w):
     # softplus ramp w log(1 + e^(x/w)), overflow-safe (numpy's logaddexp)
@@ -99,24 +106,19 @@ def _sab(z):
     return math.sqrt(z * z + 1e6) - 1e3
 
 
-@numba.njit(cache=True)
-def rhs(t, x, P, amp, t_step, d):
-    """dx/dt of the closed loop into ``d`` (unscaled states); reference ``amp`` [V] from ``t_step`` [s]."""
+@numba.njit(cache=True, inline="always")
+def _valve(di, th, om, xv, vv, P1, P2, PA, PB, P, d):
+    """The valve (seed 000 eqs. 2-7, 13): d[1..6] = d(theta, omega, x_v, v_v, P1, P2)/dt;
+    returns the port flows (Q_A, Q_B) and the coil's back-EMF constant K_t."""
     T, Ps, Pr, rho, nu = P[0], P[1], P[2], P[RHO], P[NU]
     mu = rho * nu
-    di, th, om, xv, vv, P1, P2, xp, vp, PA, PB, ep = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11]
-    # electronics: controller (eq. 14) and LVDT (eq. 12)
-    ref = amp if t >= t_step else 0.0
-    e_g = P[11] * ref - P[12] * ep
-    d[11] = (P[13] * xp - ep) / P[14]
-    # torque motor (eq. 1)
-    a, g, Ag, M0, Nc, Rc, Lc = P[15], P[16], P[17], P[18], P[19], P[20], P[21]
+    # torque motor (Merritt's four-gap motor)
+    a, g, Ag, M0, Nc = P[15], P[16], P[17], P[18], P[19]
     Rg = g / (MU0 * Ag)
     Kt = 2 * (a / g) * Nc * M0 / (2 * Rg)
     phi1 = (M0 + Nc * di) / (2 * Rg * (1 - a * th / g))
     phi2 = (M0 - Nc * di) / (2 * Rg * (1 + a * th / g))
     Td = a / (MU0 * Ag) * (phi1**2 - phi2**2)
-    d[0] = (e_g - 0.5 * Rc * di - Kt * om) / Lc
     # pilot
     r, xf0, Cdf, Cd0, wc, DN1, DN2, D01, D02, Re_p = P[22], P[23], P[24], P[25], P[26], P[27], P[28], P[29], P[30], P[31]
     x1, x2 = _ramp(xf0 - r * th, wc), _ramp(xf0 + r * th, wc)
@@ -170,6 +172,19 @@ def rhs(t, x, P, amp, t_step, d):
     F = ((P1 - P2) * Av - P[45] * vv - Kf * delta - P[46] * xv + F_ss + F_tr
          - P[47] * math.tanh(vv / P[48]) + _stop(xv, vv, P[49], P[50], P[51], P[52]))
     d[3], d[4] = vv, F / P[53]
+    return QA, QB, Kt
+
+
+@numba.njit(cache=True, nogil=True)
+def rhs(t, x, P, amp, t_step, d):
+    """dx/dt of the closed loop (12 states) into ``d``; reference ``amp`` [V] from ``t_step`` [s]."""
+    T = P[0]
+    di, xp, vp, PA, PB, ep = x[0], x[7], x[8], x[9], x[10], x[11]
+    # electronics: controller (eq. 14) and LVDT (eq. 12)
+    e_g = P[11] * (amp if t >= t_step else 0.0) - P[12] * ep
+    d[11] = (P[13] * xp - ep) / P[14]
+    QA, QB, Kt = _valve(di, x[1], x[2], x[3], x[4], x[5], x[6], PA, PB, P, d)
+    d[0] = (e_g - 0.5 * P[20] * di - Kt * x[2]) / P[21]  # coil (eq. 1)
     # actuator (eqs. 8-11)
     Ap, Cip, Cep = P[63], P[64], P[65]
     Fst = _stop(xp, vp, P[66], P[67], P[68], P[69])
@@ -179,32 +194,60 @@ def rhs(t, x, P, amp, t_step, d):
     d[10] = _beta(PB, P, T) / (P[72] - Ap * xp) * (Ap * vp - QB + Cip * (PA - PB) - Cep * PB)
 
 
-@numba.njit(cache=True)
-def scaled_rhs(z, t, P, scale, amp, t_step):
-    """dz/dt for z = x / scale, in ``odeint``'s argument order ``(y, t, *args)``."""
-    x = z * scale
-    d = np.empty(N_STATES)
-    rhs(t, x, P, amp, t_step, d)
-    return d / scale
+@numba.njit(cache=True, nogil=True)
+def rhs_open_current(t, x, P, amp, t_step, d):
+    """Open loop, current drive, open ports (no load): 6 states (theta, omega, x_v, v_v, P1, P2)
+    into ``d[0:6]``; current step ``amp`` [A] from ``t_step`` [s]; returns the load flow Q_L [m^3/s]."""
+    mid = 0.5 * (P[1] + P[2])
+    dd = np.empty(7)
+    QA, QB, _ = _valve(amp if t >= t_step else 0.0, x[0], x[1], x[2], x[3], x[4], x[5], mid, mid, P, dd)
+    for i in range(6):
+        d[i] = dd[i + 1]
+    return 0.5 * (QA + QB)
 
 
 @numba.njit(cache=True, inline="always")
 def _field(z, t, P, scale, amp, tq, xbuf, out):
-    # scaled field into out, no allocation (the integrator's inner loop)
-    for i in range(N_STATES):
+    # scaled field into out, no allocation (the integrator's inner loop); the state's size
+    # says which model: 12 the closed loop, 6 the current-driven valve on open ports
+    n = z.size
+    for i in range(n):
         xbuf[i] = z[i] * scale[i]
-    rhs(t, xbuf, P, amp, tq, out)
-    for i in range(N_STATES):
+    if n == N_STATES:
+        rhs(t, xbuf, P, amp, tq, out)
+    else:
+        rhs_open_current(t, xbuf, P, amp, tq, out)
+    for i in range(n):
         out[i] /= scale[i]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
+def scaled_rhs(z, t, P, scale, amp, t_step):
+    """dz/dt for z = x / scale (12 states: closed loop; 6: open loop, current drive), in
+    ``odeint``'s argument order ``(y, t, *args)``."""
+    out = np.empty(z.size)
+    _field(z, t, P, scale, amp, t_step, np.empty(z.size), out)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def load_flow(Z, ts, P, scale, amp, t_step):
+    """The open-loop valve's load flow Q_L [m^3/s] along scaled trajectories ``Z`` (times, 6)."""
+    out = np.empty(ts.size)
+    d = np.empty(6)
+    for i in range(ts.size):
+        out[i] = rhs_open_current(ts[i], Z[i] * scale, P, amp, t_step, d)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
 def scaled_jacobian(z, t, P, scale, amp, t_step):
     """Forward-difference Jacobian of :func:`scaled_rhs` (what scipy would otherwise compute in Python)."""
     f0 = scaled_rhs(z, t, P, scale, amp, t_step)
-    J = np.empty((N_STATES, N_STATES))
+    n = z.size
+    J = np.empty((n, n))
     zz = z.copy()
-    for j in range(N_STATES):
+    for j in range(n):
         h = 1.5e-8 * max(1.0, abs(z[j]))
         zz[j] = z[j] + h
         J[:, j] = (scaled_rhs(zz, t, P, scale, amp, t_step) - f0) / h
@@ -241,7 +284,7 @@ def _dense_weights(s, b):
     b[6] = 2.5 * (s - 1.0) * (s - 0.6) * s * s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _initial_step(t0, y0, f0, P, scale, amp, t_step, rtol, atol):
     # Hairer-Norsett-Wanner's starting step, as diffrax's PIDController.init
     n = y0.size
@@ -256,7 +299,7 @@ def _initial_step(t0, y0, f0, P, scale, amp, t_step, rtol, atol):
     return min(100.0 * h0, h1)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def tsit5_solve(z0, ts, P, scale, amp, t_step, rtol, atol, max_steps):
     """Scaled states at the output times ``ts`` (from ``ts[0]``), and (accepted, rejected) steps.
 
