@@ -19,7 +19,11 @@ range (slide binding: 0.1 %, ``SEPARATE``), within its search range (:mod:`ident
   benchmark_fit found fastest for scipy at the same final cost.
 
 Printed: per hypothesis the magnitude and cost of both, the ranking's top, the wall times and
-their ratio. Targets: under 30 s after compilation, at least 20x the loop.
+their ratio. The headline is against the strongest baseline: the same loop of fits on the
+numba-compiled model (experiments/numba_reference.py: the compiled Tsit5 loop at rtol 1e-8, the
+steady state by ``fsolve`` on the compiled field), the hypotheses spread over all cores by a
+process pool; its ratio is given after compilation and end to end (jaxsv's first call against
+the pool's start, compilation and fits).
 
     python -m experiments.benchmark_diagnose            # all faults, 20 ms, 201 samples
     python -m experiments.benchmark_diagnose --quick    # six faults, 10 ms, 101 samples (< 2 min)
@@ -28,6 +32,8 @@ their ratio. Targets: under 30 s after compilation, at least 20x the loop.
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
+import os
 import time
 
 import jax
@@ -39,6 +45,7 @@ import numpy as np  # noqa: E402
 from scipy.optimize import fsolve, least_squares  # noqa: E402
 
 import jaxsv  # noqa: E402
+from experiments import numba_reference as nb  # noqa: E402
 from experiments.benchmark_fit import I_STEP, NOISE, OUTPUTS, T_STEP, ScipyModel  # noqa: E402
 from experiments.numpy_reference import flat_values  # noqa: E402
 from identification import TimeDomain, fit_settings  # noqa: E402
@@ -72,6 +79,52 @@ class FaultModel(ScipyModel):
     def residuals(self, m):
         y = self.outputs(m)
         return np.concatenate([(y[k] - self.measured[k]) / self.noise[k] for k in self.measured])
+
+
+# ---- the compiled baseline: one least_squares fit per hypothesis, the hypotheses spread over
+# all cores (a process pool), each simulation by the numba-compiled Tsit5 loop -----------------
+
+_WORKER = {}
+
+
+def _worker_init(ts, measured, noise, faults):
+    """Per process: the nominal set and, per fault, its magnitude -> parameter-vector map (a
+    jitted jaxsv call, about 0.05 ms: the fault definitions are jaxsv's)."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    nominal = jaxsv.load_params("moog31")
+    names = list(nb.KEYS)
+    vec = lambda p: jnp.stack([jnp.asarray(P.get(p, n), dtype=jnp.float64) for n in names])
+    maps = {f: jax.jit(lambda m, f=f: vec(jaxsv.faults.get_fault(nominal, f).apply(nominal, m))) for f in faults}
+    for f in faults:
+        maps[f](0.1).block_until_ready()
+    _, sc, x0 = nb.open_current_vector(flat_values(nominal))
+    _WORKER.update(ts=np.asarray(ts), measured=measured, noise=noise, maps=maps, scale=sc, x0=x0)
+
+
+def _compiled_fit(job):
+    """One hypothesis: (fault, m0, lo, hi) -> (magnitude, cost, simulations, CPU seconds)."""
+    f, m0, lo, hi = job
+    W = _WORKER
+    c0, sims = time.process_time(), [0]
+
+    def residuals(m):
+        Pv = np.asarray(W["maps"][f](float(m[0])))
+        Pv = nb.with_oil(np.concatenate([Pv, [0.0, 0.0]]))
+        sc, ts = W["scale"], W["ts"]
+        z0 = fsolve(lambda z: nb.scaled_rhs(z, 0.0, Pv, sc, 0.0, np.inf), W["x0"] / sc, xtol=1e-12)
+        Z = nb.tsit5_solve(z0, ts, Pv, sc, I_STEP, T_STEP, 1e-8, 1e-10, 200000)[0]
+        sims[0] += 1
+        y = {"x_v": Z[:, 2] * sc[2], "Q_L": nb.load_flow(Z, ts, Pv, sc, I_STEP, T_STEP)}
+        return np.concatenate([(y[k] - W["measured"][k]) / W["noise"][k] for k in W["measured"]])
+
+    try:
+        r = least_squares(residuals, [m0], bounds=([lo], [hi]), method="trf", jac="2-point", diff_step=LSODA[2])
+        out = (float(r.x[0]), 0.5 * float(np.sum(r.fun**2)))
+    except RuntimeError:
+        out = (float("nan"), float("inf"))
+    return (*out, sims[0], time.process_time() - c0)
 
 
 def main():
@@ -121,26 +174,49 @@ def main():
         t_scipy += time.perf_counter() - t1
         print(f"   scipy {f:28s} {time.perf_counter() - t1:7.1f} s  ({model.simulations} simulations)", flush=True)
 
-    print(f"\n   {'hypothesis':28s} {'jaxsv magnitude':>16s} {'cost':>12s}   {'scipy magnitude':>16s} {'cost':>12s}")
+    # the compiled baseline over all cores
+    cores = os.cpu_count() or 1
+    jobs = []
+    for f in faults:
+        lo, hi = _search_range(nominal, jaxsv.faults.get_fault(nominal, f))
+        jobs.append((f, lo + SEPARATE.get(f, 0.1) * (hi - lo), lo, hi))
+    ctx = mp.get_context("spawn")
+    t0 = time.perf_counter()
+    with ctx.Pool(cores, initializer=_worker_init, initargs=(np.asarray(ts), measured, noise, faults)) as pool:
+        pool.map(_compiled_fit, [(faults[0], jobs[0][1], jobs[0][2], jobs[0][3])] * cores)  # warm every worker
+        t_warm = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        compiled_rows = dict(zip(faults, pool.map(_compiled_fit, jobs, chunksize=1)))
+        t_compiled = time.perf_counter() - t1
+    cpu_compiled = sum(r[3] for r in compiled_rows.values())
+
+    print(f"\n   {'hypothesis':28s} {'jaxsv magnitude':>16s} {'cost':>12s}   {'scipy magnitude':>16s} {'cost':>12s}   {'compiled':>12s} {'cost':>12s}")
     for h in d.hypotheses:
         if not h.faults:
             print(f"   {'no fault':28s} {'':>16s} {0.5 * h.chi2:12.2f}")
             continue
         f = h.faults[0]
         m_s, c_s, _ = rows[f]
-        print(f"   {f:28s} {h.estimates[0].magnitude:16.5g} {0.5 * h.chi2:12.2f}   {m_s:16.5g} {c_s:12.2f}")
+        m_c, c_c = compiled_rows[f][:2]
+        print(f"   {f:28s} {h.estimates[0].magnitude:16.5g} {0.5 * h.chi2:12.2f}   {m_s:16.5g} {c_s:12.2f}   {m_c:12.5g} {c_c:12.2f}")
     best_scipy = min(rows, key=lambda f: rows[f][1])
+    best_compiled = min(compiled_rows, key=lambda f: compiled_rows[f][1])
     print(f"\n   ranking: jaxsv {d.best.name} first ({d.conclusion()}); scipy's lowest cost: {best_scipy}")
-    ok = d.best.name == TRUE_FAULT[0] and best_scipy == TRUE_FAULT[0]
+    print(f"   compiled baseline's lowest cost: {best_compiled}")
+    ok = d.best.name == TRUE_FAULT[0] and best_scipy == TRUE_FAULT[0] and best_compiled == TRUE_FAULT[0]
     print(f"   both find the true fault: {'yes' if ok else 'NO'}")
     print(f"\n   jaxsv diagnose, first call (compiling)   {t_first:8.1f} s")
     print(f"   jaxsv diagnose, after compilation        {t_jax:8.1f} s   (median of {', '.join(f'{r:.1f}' for r in runs)} s; "
           f"{d.iterations} LM iterations over the batches)")
     print(f"   scipy least_squares loop                 {t_scipy:8.1f} s   ({sum(r[2] for r in rows.values())} simulations)")
-    ratio = t_scipy / t_jax
-    print(f"summary: {len(faults)} hypotheses in {t_jax:.1f} s after compilation (target < 30 s: {'met' if t_jax < 30 else 'NOT met'}); "
-          f"{ratio:.1f}x the scipy loop (target 20x: {'met' if ratio >= 20 else 'NOT met'})")
-    print(f"speedup: {ratio:.1f}x")
+    print(f"   compiled baseline, {cores} processes        {t_compiled:8.1f} s   (CPU {cpu_compiled:.1f} s; "
+          f"{sum(r[2] for r in compiled_rows.values())} simulations; workers' start and compilation {t_warm:.1f} s)")
+    ratio = t_compiled / t_jax
+    end_to_end = (t_compiled + t_warm) / t_first
+    print(f"summary: {len(faults)} hypotheses in {t_jax:.1f} s after compilation; against the compiled baseline on {cores} cores "
+          f"{ratio:.2f}x, compile included {end_to_end:.2f}x (floor 2x, goal 5x); interpreted scipy loop (1 core) {t_scipy / t_jax:.1f}x")
+    print(f"baseline: one scipy least_squares fit per hypothesis on the numba-compiled model (Tsit5 loop, rtol 1e-8), {cores} processes")
+    print(f"speedup: {ratio:.2f}x")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ import math
 import numba
 import numpy as np
 
-from experiments.numpy_reference import TwoStageReference
+from experiments.numpy_reference import Fluid, TwoStageReference
 
 # the parameters the right-hand side reads, in the order of the flat vector
 KEYS = (
@@ -45,6 +45,7 @@ KEYS = (
     "ports.lap_PA", "ports.lap_AT", "ports.lap_PB", "ports.lap_BT",
     "actuator.Ap", "actuator.Cip", "actuator.Cep", "actuator.stroke", "actuator.k_stop", "actuator.c_stop",
     "actuator.stop_width", "actuator.Bp", "actuator.Mp", "actuator.Vp0",
+    "fluid.walther_A", "fluid.walther_B", "fluid.alpha_p",  # viscosity: enters through NU only
 )
 _I = {k: i for i, k in enumerate(KEYS)}
 # two derived constants the NumPy model computes once per parameter set: oil density and
@@ -62,6 +63,16 @@ def parameter_vector(values: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ref = TwoStageReference(values, loop="closed")
     p = np.array([values[k] for k in KEYS] + [ref.rho, ref.nu], dtype=np.float64)
     return p, ref.scales(), ref.initial_state()
+
+
+def with_oil(p: np.ndarray) -> np.ndarray:
+    """``p`` with its oil density and viscosity (RHO, NU) recomputed from its own entries
+    (temperature, pressures, fluid), as the NumPy model does once per parameter set."""
+    v = dict(zip(KEYS, (float(x) for x in p[: len(KEYS)])))
+    fluid, T, pm = Fluid(v), v["supply.temperature"], 0.5 * (v["supply.pressure"] + v["supply.return_pressure"])
+    out = p.copy()
+    out[RHO], out[NU] = fluid.rho(T, pm), fluid.nu(T, pm)
+    return out
 
 
 def open_current_vector(values: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
