@@ -402,3 +402,37 @@ def tsit5_batch(Z0, ts, Ps, scales, amp, t_step, rtol, atol, max_steps):
         out[i] = o
         steps[i] = acc + rej
     return out, steps
+
+
+@numba.njit(cache=True, nogil=True)
+def central_jacobian(z, P, scale, current):
+    """Central-difference Jacobian of the open-loop field (6 scaled states) at a constant
+    ``current`` [A], in 1/s, and the input column d(dz/dt)/d(current) [1/(s A)]."""
+    n = z.size
+    J = np.empty((n, n))
+    zz = z.copy()
+    for j in range(n):
+        h = 1e-7 * max(1.0, abs(z[j]))
+        zz[j] = z[j] + h
+        fp = scaled_rhs(zz, 0.0, P, scale, current, -np.inf)
+        zz[j] = z[j] - h
+        fm = scaled_rhs(zz, 0.0, P, scale, current, -np.inf)
+        zz[j] = z[j]
+        J[:, j] = (fp - fm) / (2 * h)
+    hi = 1e-7 * max(1e-3, abs(current))
+    B = (scaled_rhs(z, 0.0, P, scale, current + hi, -np.inf) - scaled_rhs(z, 0.0, P, scale, current - hi, -np.inf)) / (2 * hi)
+    return J, B
+
+
+@numba.njit(cache=True, nogil=True)
+def operating_point(z0, P, scale, current):
+    """Newton's method on the open-loop field at a constant ``current`` from ``z0`` (scaled),
+    with central-difference Jacobians; stops at |dz| < 1e-12 + 1e-10 |z| (jaxsv's test)."""
+    z = z0.copy()
+    for _ in range(50):
+        J, _ = central_jacobian(z, P, scale, current)
+        dz = np.linalg.solve(J, scaled_rhs(z, 0.0, P, scale, current, -np.inf))
+        z = z - dz
+        if np.max(np.abs(dz)) < 1e-12 + 1e-10 * np.max(np.abs(z)):
+            return z, True
+    return z, False

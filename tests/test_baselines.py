@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import jaxsv
+from jaxsv.analysis import operating_point
 from jaxsv.signals import Step
 
 nb = pytest.importorskip("experiments.numba_reference", reason="numba is installed with the test extra")
@@ -56,3 +57,25 @@ def test_compiled_tsit5_matches_jaxsv_and_the_tight_reference(vectors, closed_lo
                                1e-6, 1e-8, 200000)
     np.testing.assert_array_equal(zb[1], z_nb)
     assert steps[0] == accepted + rejected
+
+
+def test_compiled_open_loop_equals_jaxsv_with_its_load_flow(vectors):
+    p, _ = vectors
+    Pv, scale, x0 = nb.open_current_vector(flat_values(p))
+    system = jaxsv.OpenLoop(jaxsv.TwoStageValve(drive="current"))
+    assert system.state_names == ("theta", "omega", "x_v", "v_v", "P1", "P2")
+    np.testing.assert_allclose(np.asarray(system.state_scales(p)), scale, rtol=1e-14)
+    rng = np.random.default_rng(3)
+    d = np.empty(6)
+    for _ in range(10):
+        x = x0 + scale * rng.uniform(-0.4, 0.4, 6)
+        i = rng.uniform(-8e-3, 8e-3)
+        q_l = nb.rhs_open_current(0.0, x, Pv, i, -np.inf, d)
+        dj = np.asarray(system.rhs(0.0, jnp.asarray(x), {"current": i, "load_pressure": 0.0}, p))
+        assert np.max(np.abs(d - dj) / (np.abs(dj) + scale)) < 1e-12
+        q_j = float(system.outputs(0.0, jnp.asarray(x), {"current": i, "load_pressure": 0.0}, p)["Q_L"])
+        assert abs(q_l - q_j) <= 1e-12 * abs(q_j) + 1e-18
+    # the compiled Newton finds jaxsv's operating point at 2 mA
+    z, ok = nb.operating_point(x0 / scale, Pv, scale, 2e-3)
+    op = operating_point(system, p, {"current": 2e-3})
+    assert ok and np.max(np.abs(z - np.asarray(op.x) / scale)) < 1e-8
