@@ -16,6 +16,7 @@ import importlib
 import os
 import sys
 
+from .. import compile_cache
 from .common import EXIT_FAILED, EXIT_INPUT, InputError
 
 __all__ = ["main", "COMMANDS"]
@@ -69,6 +70,7 @@ def main(argv=None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    compile_cache.enable()  # a second process loads what the first compiled
     parser, handlers = _parser()
     a = parser.parse_args(argv)
     if a.command is None:

@@ -1,0 +1,61 @@
+"""The command line's persistent compilation cache: a second process compiles nothing that
+the cache can hold.
+
+Counted, not timed: JAX's monitoring events say how many executables a process asked the cache
+for, how many it found there and how many it wrote. (JAX does not persist executables with
+host callbacks, and diffrax's solves carry some: its runtime checks of the save times. Those
+compile in every process; the module docstring of jaxsv.compile_cache says so.)"""
+
+import os
+import subprocess
+import sys
+
+from jaxsv import compile_cache
+
+# runs a short CLI simulation in a fresh process and prints the cache's counters
+_PROBE = """
+import collections, sys
+import jax.monitoring
+counts = collections.Counter()
+jax.monitoring.register_event_listener(lambda name, **kw: counts.update([name]))
+from jaxsv.cli import main
+status = main(sys.argv[1:])
+print("COUNTS", *(counts[f"/jax/compilation_cache/{k}"] for k in ("compile_requests_use_cache", "cache_hits", "cache_misses")))
+sys.exit(status)
+"""
+
+
+def _run(tmp_path, env_value, out_name):
+    env = {**os.environ, compile_cache.ENV: env_value}
+    args = ["simulate", "--params", "moog31", "--drive", "voltage", "--input", "step:amplitude_V=2.5", "--duration-ms", "2",
+            "--output", str(tmp_path / out_name)]
+    r = subprocess.run([sys.executable, "-c", _PROBE, *args], env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("COUNTS"))
+    return tuple(int(v) for v in line.split()[1:])  # requests, hits, written
+
+
+def test_second_process_loads_what_the_first_compiled(tmp_path):
+    cache = tmp_path / "cache"
+    requests1, hits1, written1 = _run(tmp_path, str(cache), "a.csv")
+    assert requests1 > 0 and hits1 == 0 and written1 > 0  # a cold cache: everything compiled, the cacheable written
+    assert len(list(cache.iterdir())) >= written1
+    requests2, hits2, written2 = _run(tmp_path, str(cache), "b.csv")
+    assert requests2 == requests1
+    assert hits2 == written1 and written2 == 0  # everything the cache holds was loaded, nothing cacheable compiled again
+
+
+def test_cache_is_off_on_request_and_in_the_default_place(monkeypatch, tmp_path):
+    monkeypatch.setenv(compile_cache.ENV, "off")
+    assert compile_cache.cache_dir() is None and compile_cache.enable() is None
+    monkeypatch.delenv(compile_cache.ENV)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert compile_cache.cache_dir().parent == tmp_path / "jaxsv"
+
+
+def test_an_unusable_cache_folder_is_a_note_not_a_failure(monkeypatch, tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setenv(compile_cache.ENV, str(blocker / "cache"))
+    assert compile_cache.enable() is None
+    assert "no compilation cache" in capsys.readouterr().err
