@@ -231,6 +231,7 @@ def main():
     print(f"   batch end to end (first call): jaxsv {jax_first_batch:.1f} s against {strongest} {w_s:.1f} s: {w_s / jax_first_batch:.2f}x")
 
     grad_ratio = _gradients(p0, system, sig, ts, a.quick)
+    _profile(system, p0, Pv, sc, x0, table)
 
     speedup = w_s / jb.wall
     print(f"\nsummary: one solve at equal error {t_jax1 * 1e3:.1f} ms against the compiled loop's {matched['numba tsit5 loop'] * 1e3:.1f} ms "
@@ -238,6 +239,32 @@ def main():
           f"{strongest} (floor 2x per core-second, goal 4x); gradient {grad_ratio:.2f}x a forward solve (target <= 2x)")
     print(f"baseline: {strongest}, compiled right-hand side, {CORES} cores, matched error")
     print(f"speedup: {speedup:.2f}x")
+
+
+def _profile(system, p0, Pv, sc, x0, table):
+    """Where the time goes: the right-hand side's cost (XLA's cost analysis), one evaluation
+    vmapped over 1000 states against the compiled scalar one, and the cost per solver step."""
+    u = {"reference": V_REF, "load_force": 0.0}
+    f = jax.jit(jax.vmap(lambda x: system.rhs(0.0, x, u, p0)))
+    X = jnp.tile(jnp.asarray(x0), (1000, 1))
+    cost = f.lower(X).compile().cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    t_x = measure(lambda: f(X), repeat=5).wall / 1000
+    d = np.empty(12)
+    nb.rhs(0.0, x0, Pv, V_REF, T_STEP, d)
+    t0 = time.perf_counter()
+    for _ in range(20000):
+        nb.rhs(0.0, x0, Pv, V_REF, T_STEP, d)
+    t_nb = (time.perf_counter() - t0) / 20000
+    steps = nb.tsit5_solve(x0 / sc, TS, Pv, sc, V_REF, T_STEP, JAXSV_RTOL, JAXSV_RTOL * 1e-2, 200000)
+    n_steps = steps[1] + steps[2]
+    k = SWEEP.index(JAXSV_RTOL)
+    print("\n5. where the time goes")
+    print(f"   right-hand side: {cost.get('flops', 0) / 1000:.0f} flops and {cost.get('transcendentals', 0) / 1000:.0f} transcendentals "
+          f"per evaluation (XLA cost analysis); vmapped over 1000 states {t_x * 1e6:.2f} us per state, compiled scalar "
+          f"{t_nb * 1e6:.2f} us (called from Python: an upper bound)")
+    print(f"   per solver step at rtol {JAXSV_RTOL:g} ({n_steps} steps, 6 evaluations each): jaxsv single solve "
+          f"{table['jaxsv tsit5'][k][1] / n_steps * 1e6:.1f} us, compiled loop {table['numba tsit5 loop'][k][1] / n_steps * 1e6:.1f} us")
 
 
 def _plot_work_precision(table, target):
