@@ -1,6 +1,12 @@
-"""Shared fixtures. JAX runs in 64-bit mode for every test (jaxsv requires it)."""
+"""Shared fixtures. JAX runs in 64-bit mode for every test (jaxsv requires it). The command
+line's persistent compilation cache is off in tests (in-process CLI calls would otherwise switch
+it on for the rest of a worker's tests); tests/test_compile_cache.py tests it on its own folder."""
 
-import jax
+import os
+
+os.environ["JAXSV_COMPILATION_CACHE"] = "off"
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
