@@ -13,18 +13,24 @@ Quick start::
 
 Layers (data flows one way): :mod:`~jaxsv.parameters` and :mod:`~jaxsv.fluids` ->
 :mod:`~jaxsv.physics` -> :mod:`~jaxsv.components` -> :mod:`~jaxsv.valves` ->
-:mod:`~jaxsv.systems` -> :mod:`~jaxsv.simulate`; :mod:`~jaxsv.faults` transforms parameter
-sets; :mod:`~jaxsv.signals` drives inputs.
+:mod:`~jaxsv.systems` -> :mod:`~jaxsv.simulate`; :mod:`~jaxsv.parts` defines the part
+interfaces every valve family implements, :mod:`~jaxsv.family` the family records the generic
+layers read; :mod:`~jaxsv.faults` transforms parameter sets; :mod:`~jaxsv.signals` drives inputs.
 """
 
 from . import components as components
+from . import family as family
 from . import faults as faults
 from . import fluids as fluids
 from . import parameters as parameters
+from . import parts as parts
 from . import physics as physics
 from . import signals as signals
 from . import units as units
 from . import valves as valves
+from .family import Family as Family
+from .family import families as families
+from .family import get_family as get_family
 from .faults import apply_fault as apply_fault
 from .faults import apply_faults as apply_faults
 from .faults import list_faults as list_faults
@@ -50,7 +56,8 @@ from .valves import TwoStageValve as TwoStageValve
 __version__ = "0.1.0"
 
 __all__ = [
-    "components", "faults", "fluids", "parameters", "physics", "signals", "units", "valves",
+    "components", "family", "faults", "fluids", "parameters", "parts", "physics", "signals", "units", "valves",
+    "Family", "families", "get_family",
     "apply_fault", "apply_faults", "list_faults", "available_params", "load_params", "read_param_file",
     "save_params", "ParameterError", "SimulationError", "SimulationResult", "SolverSettings", "simulate",
     "simulate_batch", "System", "ActuatorLoad", "BlockedPorts", "ClosedLoop", "OpenLoop", "PressureLoad",

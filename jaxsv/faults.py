@@ -7,8 +7,9 @@ differentiated and estimated::
 
     batch = jax.vmap(lambda m: apply_fault(p, "nozzle_clog_left", m))(jnp.linspace(0, 0.9, 10))
 
-Each valve family registers its faults with :func:`register_fault`; :func:`list_faults` gives
-each fault's meaning, unit and range. A magnitude of 0 is always the healthy valve.
+Each valve family lists its faults in its record (:class:`jaxsv.family.Family`, ``faults``);
+:func:`list_faults` gives each fault's meaning, unit and range. A magnitude of 0 is always the
+healthy valve (:func:`jaxsv.family.register_family` checks that the bounds contain it).
 
 A fault may carry its failure mode and effects analysis (:class:`FMEA`: effect, criticality,
 failure rate per flight hour, source); :func:`fmea_prior` turns it into a prior rate for ranking
@@ -33,7 +34,6 @@ __all__ = [
     "fmea_priors",
     "Fault",
     "FaultError",
-    "register_fault",
     "list_faults",
     "get_fault",
     "apply_fault",
@@ -153,35 +153,23 @@ class Fault(NamedTuple):
     fmea: FMEA | None = None
 
 
-_REGISTRY: dict[str, dict[str, Fault]] = {}
+def _faults(params_or_family) -> dict[str, Fault]:
+    from .family import FamilyError, get_family
 
-
-def register_fault(family: str, fault: Fault) -> Fault:
-    """Add ``fault`` to the registry of valve family ``family`` (e.g. ``"two_stage"``)."""
-    lo, hi = fault.bounds
-    if not lo <= 0.0 <= hi:
-        raise ValueError(f"fault {fault.name!r}: bounds {fault.bounds} must contain 0 (healthy)")
-    _REGISTRY.setdefault(family, {})[fault.name] = fault
-    return fault
-
-
-def _family(params_or_family) -> str:
-    if isinstance(params_or_family, str):
-        return params_or_family
-    family = getattr(params_or_family, "family", None)
-    if family is None:
-        raise FaultError(f"{type(params_or_family).__name__} is not a jaxsv parameter set")
-    return family
+    try:
+        return get_family(params_or_family).fault_table()
+    except FamilyError as e:
+        raise FaultError(str(e)) from None
 
 
 def list_faults(params_or_family) -> list[Fault]:
-    """The faults registered for a parameter set's family (or a family name)."""
-    return list(_REGISTRY.get(_family(params_or_family), {}).values())
+    """The faults of a parameter set's family (or a family name): its record's ``faults``."""
+    return list(_faults(params_or_family).values())
 
 
 def get_fault(params_or_family, name: str) -> Fault:
     """The fault ``name`` of the family, or a :class:`FaultError` naming the valid ones."""
-    faults = _REGISTRY.get(_family(params_or_family), {})
+    faults = _faults(params_or_family)
     if name not in faults:
         raise FaultError(f"unknown fault {name!r}; faults of this valve are {sorted(faults)}")
     return faults[name]

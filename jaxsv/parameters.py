@@ -8,7 +8,10 @@ or differentiated.
 
 Parameters are named by their dotted path, ``"spool.Mv"`` or ``"fluid.air_fraction"``:
 :func:`names`, :func:`get`, :func:`replace`, :func:`info` and :func:`table` work on any
-parameter set, whatever valve family it belongs to.
+parameter set, whatever valve family it belongs to. A parameter may be an array (one value per
+coil: ``parameter("ohm", ..., shape=(4,))``); its elements are named with an index,
+``"coils.R[2]"`` (``"a.b[1,0]"`` for two axes), and every function here takes such names;
+:func:`scalar_names` lists them.
 
 jaxsv computes in float64. It does not switch JAX to 64-bit behind your back: construct
 parameters only after ``jax.config.update("jax_enable_x64", True)`` (the CLI, the tests and the
@@ -34,6 +37,7 @@ __all__ = [
     "Section",
     "ParamInfo",
     "names",
+    "scalar_names",
     "get",
     "replace",
     "info",
@@ -60,7 +64,8 @@ def _as_float(x):
     return jnp.asarray(x, dtype=jnp.float64)
 
 
-def parameter(unit: str, bounds: tuple[float, float], doc: str, default: Any = dataclasses.MISSING):
+def parameter(unit: str, bounds: tuple[float, float], doc: str, default: Any = dataclasses.MISSING,
+              shape: tuple[int, ...] | None = None):
     """Declare a physical parameter field of a :class:`Section`.
 
     Args:
@@ -70,12 +75,15 @@ def parameter(unit: str, bounds: tuple[float, float], doc: str, default: Any = d
             it as the default search box.
         doc: one line saying what the number is.
         default: optional default value.
+        shape: the value's shape when it is an array (``(4,)``: one per coil; checked when a
+            section is built); ``None`` (default): a scalar.
     """
     lo, hi = bounds
     if not lo <= hi:
         raise ValueError(f"bounds must be ordered, got {bounds}")
     kw = {} if default is dataclasses.MISSING else {"default": default}
-    return eqx.field(converter=_as_float, metadata={"unit": unit, "bounds": (lo, hi), "doc": doc}, **kw)
+    meta = {"unit": unit, "bounds": (lo, hi), "doc": doc, "shape": () if shape is None else tuple(shape)}
+    return eqx.field(converter=_as_float, metadata=meta, **kw)
 
 
 def _is_parameter_field(f: dataclasses.Field) -> bool:
@@ -99,6 +107,10 @@ class Section(eqx.Module):
             arr = np.asarray(value)
             lo, hi = f.metadata["bounds"]
             unit = f.metadata["unit"]
+            if arr.shape != f.metadata["shape"]:
+                want = f.metadata["shape"]
+                raise ParameterError(f"{type(self).__name__}.{f.name} has shape {arr.shape}, needs "
+                                     f"{want if want else 'a scalar'} ({f.metadata['doc']})")
             if not np.all(np.isfinite(arr)):
                 raise ParameterError(f"{type(self).__name__}.{f.name} = {arr} {unit} is not finite")
             if np.any(arr < lo) or np.any(arr > hi):
@@ -140,35 +152,66 @@ def _walk(tree, prefix=""):
 
 
 def names(params) -> list[str]:
-    """Dotted names of every physical parameter in ``params``, in declaration order."""
+    """Dotted names of every physical parameter in ``params``, in declaration order (an array
+    parameter once, by its whole name)."""
     return [n for n, _, _ in _walk(params)]
 
 
-def _resolve(params, name: str):
+def _index_name(name: str, idx: tuple[int, ...]) -> str:
+    return f"{name}[{','.join(map(str, idx))}]"
+
+
+def scalar_names(params) -> list[str]:
+    """Names of every scalar parameter value: array parameters element by element
+    (``coils.R[0]``, ``coils.R[1]``, ...), in declaration order."""
+    out = []
     for n, f, owner in _walk(params):
-        if n == name:
-            return f, owner
-    close = difflib.get_close_matches(name, names(params), n=3, cutoff=0.5)
+        shape = np.shape(getattr(owner, f.name))
+        out += [n] if shape == () else [_index_name(n, i) for i in np.ndindex(*shape)]
+    return out
+
+
+def _split_index(name: str) -> tuple[str, tuple[int, ...] | None]:
+    """``"coils.R[2]"`` -> ``("coils.R", (2,))``; a name without index -> ``(name, None)``."""
+    if not name.endswith("]") or "[" not in name:
+        return name, None
+    base, _, idx = name[:-1].partition("[")
+    try:
+        return base, tuple(int(k) for k in idx.split(","))
+    except ValueError:
+        raise ParameterError(f"parameter {name!r}: the index must be integers, e.g. 'coils.R[2]'") from None
+
+
+def _resolve(params, name: str):
+    """``(field, owner, index)`` of parameter ``name`` (``index`` ``None`` for a whole parameter)."""
+    base, idx = _split_index(name)
+    for n, f, owner in _walk(params):
+        if n == base:
+            if idx is not None:
+                shape = np.shape(getattr(owner, f.name))
+                if len(idx) != len(shape) or any(not 0 <= i < k for i, k in zip(idx, shape)):
+                    raise ParameterError(f"parameter {name!r}: {base} has shape {shape}, index {idx} is outside it")
+            return f, owner, idx
+    close = difflib.get_close_matches(base, names(params), n=3, cutoff=0.5)
     hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     raise ParameterError(f"unknown parameter {name!r} for {type(params).__name__}{hint}")
 
 
 def get(params, name: str):
-    """The value of the parameter ``name`` (dotted path) in SI units."""
-    _resolve(params, name)
-    obj = params
-    for part in name.split("."):
-        obj = getattr(obj, part)
-    return obj
+    """The value of the parameter ``name`` (dotted path, optionally indexed) in SI units."""
+    f, owner, idx = _resolve(params, name)
+    value = getattr(owner, f.name)
+    return value if idx is None else value[idx]
 
 
 def replace(params, name: str, value):
-    """A copy of ``params`` with parameter ``name`` set to ``value`` (SI units).
+    """A copy of ``params`` with parameter ``name`` (optionally indexed: one element) set to
+    ``value`` (SI units).
 
     Works on concrete values and on tracers (inside ``jit``/``vmap``/``grad``), so it is the
     building block of faults and of identification. Concrete values are range-checked.
     """
-    f, owner = _resolve(params, name)
+    f, owner, idx = _resolve(params, name)
     value = jnp.asarray(value, dtype=jnp.float64)
     if _is_concrete(value):
         lo, hi = f.metadata["bounds"]
@@ -178,19 +221,21 @@ def replace(params, name: str, value):
                 f"{name} = {_fmt(arr)} {f.metadata['unit']} is outside its physical range "
                 f"[{_fmt(lo)}, {_fmt(hi)}] {f.metadata['unit']} ({f.metadata['doc']})"
             )
-    parts = name.split(".")
+    parts = _split_index(name)[0].split(".")
 
     def where(p):
         for part in parts:
             p = getattr(p, part)
         return p
 
+    if idx is not None:
+        value = getattr(owner, f.name).at[idx].set(value)
     return eqx.tree_at(where, params, value)
 
 
 def info(params, name: str) -> ParamInfo:
     """Unit, bounds, description and current value of parameter ``name``."""
-    f, _ = _resolve(params, name)
+    f, _, _ = _resolve(params, name)
     return ParamInfo(name, get(params, name), f.metadata["unit"], f.metadata["bounds"], f.metadata["doc"])
 
 

@@ -21,49 +21,93 @@ interface:
 ``outputs(t, x, u, p)``   dict output name -> value
 ========================  ===============================================================
 
-Larger systems are assembled from *parts* (a valve, a load, a sensor, a controller) that each
-own a piece of the state: a part declares ``state_units`` (an ordered dict name -> unit), and
+Larger systems are assembled from *parts* (:mod:`jaxsv.parts`: a valve, a load, a sensor, a
+controller) that each own a piece of the state: a part declares ``states`` (an ordered dict
+name -> :class:`State`: unit and shape, so four coil currents may be one ``(4,)`` state), and
 :class:`StateLayout` concatenates the parts' states so that nobody writes an index table by
-hand. Inside a right-hand side the flat state is unpacked into a dict of named scalars and the
-derivatives are packed back in the same order.
+hand. The flat vector names an array state's entries ``i_coil[0]``, ``i_coil[1]``, ...; inside a
+right-hand side the flat state is unpacked into a dict of named values (scalars, or arrays of
+the declared shape) and the derivatives are packed back in the same order.
 """
 
 from __future__ import annotations
 
 import abc
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 
-__all__ = ["System", "StateLayout"]
+__all__ = ["System", "State", "StateLayout"]
+
+
+class State(NamedTuple):
+    """A part's state: its SI unit and shape (``()`` for a scalar, ``(4,)`` for four coils)."""
+
+    unit: str
+    shape: tuple[int, ...] = ()
+
+
+def _entry_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    """Flat names of a state's entries: ``x`` for a scalar, ``x[0]``... / ``x[0,1]``... else."""
+    if shape == ():
+        return [name]
+    return [f"{name}[{','.join(map(str, idx))}]" for idx in np.ndindex(*shape)]
 
 
 class StateLayout:
-    """Ordered, unique state names with their units; packs and unpacks flat state vectors."""
+    """Ordered, unique states of several parts; packs and unpacks flat state vectors.
 
-    def __init__(self, parts: Sequence[Mapping[str, str]]):
-        units: dict[str, str] = {}
+    Args:
+        parts: one ordered mapping per part, name -> :class:`State` (or a unit string for a
+            scalar state).
+
+    Attributes:
+        states: name -> :class:`State`, in order; ``units`` and ``names`` describe the *flat*
+            vector (one entry per array element, see :func:`_entry_names`); ``index`` maps a
+            flat name to its position and ``slices`` a state name to its slice.
+    """
+
+    def __init__(self, parts: Sequence[Mapping[str, State | str]]):
+        states: dict[str, State] = {}
         for part in parts:
-            for name, unit in part.items():
-                if name in units:
+            for name, spec in part.items():
+                if name in states:
                     raise ValueError(f"state name {name!r} is declared by two parts")
-                units[name] = unit
+                states[name] = State(spec) if isinstance(spec, str) else State(spec.unit, tuple(spec.shape))
+        self.states = states
+        units: dict[str, str] = {}
+        self.slices: dict[str, slice] = {}
+        for name, st in states.items():
+            entries = _entry_names(name, st.shape)
+            self.slices[name] = slice(len(units), len(units) + len(entries))
+            units.update({e: st.unit for e in entries})
         self.units = units
         self.names = tuple(units)
         self.index = {n: i for i, n in enumerate(self.names)}
 
+    def entries(self, name: str) -> tuple[str, ...]:
+        """Flat names of state ``name`` (itself for a scalar)."""
+        return self.names[self.slices[name]]
+
     def unpack(self, x) -> dict:
-        """Flat state vector -> dict of named entries."""
-        return {n: x[i] for i, n in enumerate(self.names)}
+        """Flat state vector -> dict name -> value (a scalar, or an array of the state's shape)."""
+        return {n: x[self.slices[n].start] if st.shape == () else x[self.slices[n]].reshape(st.shape)
+                for n, st in self.states.items()}
 
     def pack(self, values: Mapping) -> jnp.ndarray:
-        """Dict with exactly the layout's names -> flat float64 vector in layout order."""
-        missing = [n for n in self.names if n not in values]
-        extra = [n for n in values if n not in self.index]
+        """Dict with exactly the layout's state names -> flat float64 vector in layout order;
+        each value is broadcast to its state's shape (a scalar scale serves four coils)."""
+        missing = [n for n in self.states if n not in values]
+        extra = [n for n in values if n not in self.states]
         if missing or extra:
             raise ValueError(f"state dict mismatch: missing {missing}, unexpected {extra}")
-        return jnp.stack([jnp.asarray(values[n], dtype=jnp.float64) for n in self.names])
+        if all(st.shape == () for st in self.states.values()):
+            return jnp.stack([jnp.asarray(values[n], dtype=jnp.float64) for n in self.states])
+        return jnp.concatenate([jnp.broadcast_to(jnp.asarray(values[n], dtype=jnp.float64), st.shape).reshape(-1)
+                                for n, st in self.states.items()])
 
 
 class System(eqx.Module):

@@ -5,11 +5,14 @@ Components never import assemblies (``jaxsv.valves``, ``jaxsv.systems``); they d
 """
 
 from .actuator import Actuator as Actuator
+from .controllers import PID as PID
 from .controllers import Controller as Controller
+from .controllers import Proportional as Proportional
 from .feedback_spring import FeedbackSpring as FeedbackSpring
 from .flapper_nozzle import FlapperNozzle as FlapperNozzle
 from .flapper_nozzle import PilotFlows as PilotFlows
 from .sensors import LVDT as LVDT
+from .sensors import LVDTSensor as LVDTSensor
 from .spool import Spool as Spool
 from .spool_ports import EdgeFlows as EdgeFlows
 from .spool_ports import SpoolPorts as SpoolPorts

@@ -36,13 +36,13 @@ __all__ = ["load_params", "read_param_file", "save_params", "available", "ParamF
 
 
 def family_class(family: str):
-    """The parameter-set class of a valve family."""
-    from ..valves import TwoStageParams
+    """The parameter-set class of a registered valve family (:func:`jaxsv.family.get_family`)."""
+    from ..family import FamilyError, get_family
 
-    families = {"two_stage": TwoStageParams}
-    if family not in families:
-        raise P.ParameterError(f"unknown valve family {family!r}; families are {sorted(families)}")
-    return families[family]
+    try:
+        return get_family(family).params_type
+    except FamilyError as e:
+        raise P.ParameterError(str(e)) from None
 
 
 def available() -> list[str]:
@@ -150,7 +150,7 @@ def read_param_file(name_or_path) -> ParamFile:
     if isinstance(meta, dict) and "base" in meta:
         doc, meta = _merge_base(doc, meta, label)
     if not isinstance(meta, dict) or "family" not in meta:
-        raise P.ParameterError(f"{label}: needs a [meta] table with family = \"two_stage\" (and name, description)")
+        raise P.ParameterError(f"{label}: needs a [meta] table with family = \"...\" (a registered valve family) and name, description")
     cls = family_class(meta["family"])
     sections = _section_classes(cls)
     unknown = [s for s in doc if s not in sections]

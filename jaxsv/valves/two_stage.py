@@ -6,7 +6,8 @@ fluid, the supply and the actuator loop used in closed loop). :class:`TwoStageVa
 valve as a *part*: it owns the states of the torque motor, armature, pilot and spool, takes the
 drive signal and the control-port pressures, and returns its state derivatives and the port
 flows. Attach it to a load with :class:`jaxsv.systems.OpenLoop`, or close the loop around an
-actuator with :class:`jaxsv.systems.ClosedLoop`.
+actuator with :class:`jaxsv.systems.ClosedLoop`. One circuit ``main`` (sections ``supply`` and
+``fluid``), one port pair ``A``, ``B``.
 
 States (SI): ``current`` di [A] (voltage drive only; eq. 1), ``theta`` [rad] and ``omega``
 [rad/s] (eqs. 2-3), ``x_v`` [m] and ``v_v`` [m/s] (eqs. 4-5), ``P1``, ``P2`` [Pa] (eqs. 6-7).
@@ -32,6 +33,7 @@ from ..components import (
     TorqueMotor,
 )
 from ..fluids import Fluid
+from ..parts import AbstractValve, Circuit
 from ..physics import chamber_pressure_rate
 
 __all__ = ["TwoStageParams", "TwoStageValve"]
@@ -61,7 +63,7 @@ class TwoStageParams(eqx.Module):
     family = "two_stage"
 
 
-class TwoStageValve(eqx.Module):
+class TwoStageValve(AbstractValve):
     """The two-stage valve as a part of a system.
 
     Args:
@@ -77,9 +79,12 @@ class TwoStageValve(eqx.Module):
             raise ValueError(f"drive must be 'voltage' or 'current', got {self.drive!r}")
 
     params_type = TwoStageParams
+    circuits = {"main": Circuit("supply", "fluid")}
+    ports = {"A": "main", "B": "main"}
+    port_pairs = (("A", "B"),)
 
     @property
-    def state_units(self) -> dict[str, str]:
+    def states(self) -> dict[str, str]:
         units = {"current": "A"} if self.drive == "voltage" else {}
         units.update(theta="rad", omega="rad/s", x_v="m", v_v="m/s", P1="Pa", P2="Pa")
         return units
@@ -88,12 +93,6 @@ class TwoStageValve(eqx.Module):
     def drive_units(self) -> dict[str, str]:
         """The valve's drive channels: one coil, driven by voltage or by current."""
         return {"voltage": "V"} if self.drive == "voltage" else {"current": "A"}
-
-    def drive_from_command(self, command) -> dict:
-        """Map a controller's command (coil voltage [V]) onto the drive channels."""
-        if self.drive != "voltage":
-            raise ValueError("a closed loop drives the coil by voltage: use TwoStageValve(drive='voltage')")
-        return {"voltage": command}
 
     output_units = {
         "current": "A",
@@ -104,10 +103,12 @@ class TwoStageValve(eqx.Module):
         "P2": "Pa",
         "Q_pilot": "m^3/s",
         "Q_spool_supply": "m^3/s",
+        "Q_supply": "m^3/s",
         "torque_motor": "N m",
     }
 
-    def scales(self, p: TwoStageParams, ctx) -> dict:
+    def scales(self, p: TwoStageParams, circuits) -> dict:
+        ctx = circuits["main"]
         theta = p.pilot.xf0 / p.pilot.r_flapper
         s = {"current": p.torque_motor.i_rated} if self.drive == "voltage" else {}
         s.update(
@@ -120,23 +121,27 @@ class TwoStageValve(eqx.Module):
         )
         return s
 
-    def rest(self, p: TwoStageParams, ctx) -> dict:
+    def rest(self, p: TwoStageParams, circuits) -> dict:
         """At rest, flapper centred, pilot chambers at their bridge balance."""
+        ctx = circuits["main"]
         P1, P2 = p.pilot.null_pressures(ctx.Ps, ctx.Pr)
         s = {"current": 0.0} if self.drive == "voltage" else {}
         s.update(theta=0.0, omega=0.0, x_v=0.0, v_v=0.0, P1=P1, P2=P2)
         return s
 
-    def derivatives(self, s: dict, drive: dict, P_A, P_B, p: TwoStageParams, ctx):
-        """State derivatives, port flows ``(Q_A, Q_B)`` and extra outputs.
+    def derivatives(self, s: dict, drive: dict, pressures: dict, p: TwoStageParams, circuits):
+        """State derivatives, the flows into ports ``A`` and ``B`` and extra outputs.
 
         Args:
             s: the valve's states by name.
             drive: drive channel values (``voltage`` [V] or ``current`` [A]).
-            P_A, P_B: control-port pressures imposed by the load [Pa].
+            pressures: control-port pressures ``A``, ``B`` imposed by the load [Pa].
+            circuits: the context of circuit ``main``.
         """
         tm, arm, pil, fb, sp, po = p.torque_motor, p.armature, p.pilot, p.feedback_spring, p.spool, p.ports
+        ctx = circuits["main"]
         oil, Ps, Pr = ctx.oil, ctx.Ps, ctx.Pr
+        P_A, P_B = pressures["A"], pressures["B"]
         di = s["current"] if self.drive == "voltage" else drive["current"]
         theta, omega, x_v, v_v, P1, P2 = (s[k] for k in ("theta", "omega", "x_v", "v_v", "P1", "P2"))
 
@@ -170,6 +175,8 @@ class TwoStageValve(eqx.Module):
             "P2": P2,
             "Q_pilot": pf.Q_in1 + pf.Q_in2,
             "Q_spool_supply": edges.Q_supply,
+            "Q_supply": pf.Q_in1 + pf.Q_in2 + edges.Q_supply,
             "torque_motor": T_motor,
         }
-        return ds, (edges.Q_A, edges.Q_B), out
+        # edges.Q_B flows from port B back into the valve (Merritt's Q_2)
+        return ds, {"A": edges.Q_A, "B": -edges.Q_B}, out

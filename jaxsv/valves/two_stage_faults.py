@@ -12,9 +12,7 @@ the rated 8 mA).
 
 from __future__ import annotations
 
-from ..faults import FMEARow, additive_fault, fmea_entry, register_fault, scaling_fault, transform_fault
-
-FAMILY = "two_stage"
+from ..faults import FMEARow, additive_fault, fmea_entry, scaling_fault, transform_fault
 
 SOURCE = "seed 000 Table 1"
 
@@ -63,7 +61,8 @@ def _round(radius, m):
     return radius + 0.6 * m
 
 
-for fault in (
+#: The family's faults, in the order listings show them.
+FAULTS = (
     scaling_fault(
         "nozzle_clog_left",
         "nozzle 1 (left, P1 side) clogged: its diameter reduced by this fraction (seed 000 sec. 5.1.1)",
@@ -220,5 +219,4 @@ for fault in (
         },
         fmea=_fmea("First and second stage failures", note=_FIRST_STAGE),
     ),
-):
-    register_fault(FAMILY, fault)
+)
