@@ -47,8 +47,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
-from .simulate import _SOLVERS, _scaled_rhs, _scaled_solve
-from .variational import _plain, _zero_tangent
+from ._solve import _SOLVERS, _plain, _scaled_rhs, _scaled_solve, _zero_tangent
 
 __all__ = ["adjoint_states"]
 

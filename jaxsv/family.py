@@ -15,7 +15,8 @@ import dataclasses
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["Bench", "Family", "register_family", "get_family", "families", "FamilyError"]
+__all__ = ["BENCH_OUTPUTS", "Bench", "Family", "FamilyError", "bench_systems", "families", "family_of_valve",
+           "get_family", "register_family"]
 
 
 class FamilyError(ValueError):
@@ -40,6 +41,12 @@ class Bench:
         coil_current: an output giving the coil current [A] for a voltage drive (``None``: none).
         command: the name of the bench command channel (unit A).
         port_volume: dotted name of the blocked-port volume [m^3] (:class:`jaxsv.BlockedPorts`).
+        coulomb_friction: dotted names of Coulomb friction forces [N], left out of linearisations
+            at rest (a sliding spool's friction has no small-signal slope).
+
+    The static analysis speaks the bench's vocabulary (:data:`BENCH_OUTPUTS`): ``x_v``, ``Q_L``,
+    ``P_L``, ``Q_supply``, ``Q_pilot``, ``Q_spool_supply``, ``current``; :meth:`aliases` maps each
+    to the family's output where the names differ, and the bench systems carry those aliases.
     """
 
     drive: str
@@ -55,6 +62,18 @@ class Bench:
     coil_current: str | None = None
     command: str = "current"
     port_volume: str = "ports.V_port"
+    coulomb_friction: tuple[str, ...] = ()
+
+    def aliases(self) -> dict[str, str]:
+        """Bench vocabulary name -> the family's output name, where they differ."""
+        named = dict(zip(BENCH_OUTPUTS, (self.spool_position, self.load_flow, self.load_pressure, self.return_flow,
+                                         self.pilot_leakage, self.power_leakage, self.coil_current)))
+        return {k: v for k, v in named.items() if v is not None and v != k}
+
+
+BENCH_OUTPUTS = ("x_v", "Q_L", "P_L", "Q_supply", "Q_pilot", "Q_spool_supply", "current")
+"""The bench vocabulary of the static analysis: spool position [m], load flow [m^3/s], load
+pressure [Pa], total, pilot and power-stage internal leakage [m^3/s], coil current [A]."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,14 +130,58 @@ class Family:
         return CommandedValve(valve, b.channels, command=b.command, unit="A")
 
     def bench_systems(self) -> tuple:
-        """``(no-load / loaded ports, blocked ports)`` systems of the bench (see ``make_bench_systems``)."""
+        """``(no-load / loaded ports, blocked ports)`` systems of the bench, in the bench
+        vocabulary (see ``make_bench_systems`` and :func:`bench_systems`)."""
         if self.make_bench_systems is not None:
-            return self.make_bench_systems()
-        from .systems import BlockedPorts, OpenLoop, PressureLoad
+            return tuple(self.with_bench_outputs(s) for s in self.make_bench_systems())
+        return bench_systems(self.bench_valve())
 
-        v = self.bench_valve()
-        return (OpenLoop(v, PressureLoad(tuple(v.port_pairs))),
-                OpenLoop(v, BlockedPorts(tuple(v.ports), volume=self.bench.port_volume)))
+    def with_bench_outputs(self, system):
+        """``system`` with the bench vocabulary's aliases of its outputs (itself if none differ)."""
+        from .systems import OutputAliases
+
+        aliases = self.bench.aliases()
+        return OutputAliases(system, tuple(aliases.items())) if aliases else system
+
+    def power_circuit(self):
+        """The :class:`jaxsv.parts.Circuit` of the bench's power stage."""
+        circuits = self.valve(self.bench.drive).circuits
+        if self.bench.power_circuit not in circuits:
+            raise FamilyError(f"{self.name}: bench.power_circuit {self.bench.power_circuit!r} is not a circuit of "
+                              f"the valve (circuits {list(circuits)})")
+        return circuits[self.bench.power_circuit]
+
+    def supply_pressure_name(self) -> str:
+        """Dotted parameter name of the power circuit's supply pressure (``"supply.pressure"``)."""
+        return f"{self.power_circuit().supply}.pressure"
+
+    def power_supply(self, params):
+        """The power circuit's :class:`jaxsv.parts.HydraulicContext` (oil, ``Ps``, ``Pr``)."""
+        from .parts import circuit_context
+
+        return circuit_context(params, self.power_circuit())
+
+    def rated(self, params):
+        """The rated bench command [A] of ``params`` (the parameter ``bench.rated``)."""
+        from .parameters import get
+
+        return get(params, self.bench.rated)
+
+
+def family_of_valve(valve) -> Family:
+    """The registered family whose parameter class the valve part takes."""
+    return get_family(getattr(valve.params_type, "family", None) or "")
+
+
+def bench_systems(valve) -> tuple:
+    """``(OpenLoop(valve, PressureLoad(valve.port_pairs)), OpenLoop(valve, BlockedPorts(valve.ports)))``
+    for any valve part, in the bench vocabulary of its family (port volume and output aliases
+    from the family's :class:`Bench`)."""
+    from .systems import BlockedPorts, OpenLoop, PressureLoad
+
+    fam = family_of_valve(valve)
+    return (fam.with_bench_outputs(OpenLoop(valve, PressureLoad(tuple(valve.port_pairs)))),
+            fam.with_bench_outputs(OpenLoop(valve, BlockedPorts(tuple(valve.ports), volume=fam.bench.port_volume))))
 
 
 _FAMILIES: dict[str, Family] = {}

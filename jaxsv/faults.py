@@ -142,6 +142,9 @@ class Fault(NamedTuple):
         parameters: dotted names of the parameters it changes.
         fmea: its failure mode and effects data (:class:`FMEA`), or ``None`` where the source
             table does not list it.
+        discrete: ``True`` for a failure that is either absent or complete (a coil
+            disconnected): only ``0`` and the upper bound are physical, and a diagnosis
+            evaluates it at its upper bound instead of fitting a magnitude.
     """
 
     name: str
@@ -151,6 +154,7 @@ class Fault(NamedTuple):
     apply: Callable[[Any, Any], Any]
     parameters: tuple[str, ...]
     fmea: FMEA | None = None
+    discrete: bool = False
 
 
 def _faults(params_or_family) -> dict[str, Fault]:
@@ -205,10 +209,10 @@ def apply_faults(params, faults: Mapping[str, Any]):
 
 
 def transform_fault(name: str, description: str, unit: str, bounds, changes: Mapping[str, Callable[[Any, Any], Any]],
-                    *, fmea: FMEA | None = None) -> Fault:
-    """A fault that maps each named parameter by its own rule: ``changes`` is
-    ``{dotted name: (value, m) -> new value}``; each rule must return ``value`` at ``m = 0``
-    and be differentiable in ``m``."""
+                    *, fmea: FMEA | None = None, discrete: bool = False) -> Fault:
+    """A fault that maps each named parameter (optionally indexed, ``coils.R[2]``) by its own
+    rule: ``changes`` is ``{dotted name: (value, m) -> new value}``; each rule must return
+    ``value`` at ``m = 0`` and be differentiable in ``m``; ``discrete`` see :class:`Fault`."""
     changes = dict(changes)
 
     def apply(params, m):
@@ -216,13 +220,14 @@ def transform_fault(name: str, description: str, unit: str, bounds, changes: Map
             params = P.replace(params, n, rule(P.get(params, n), m))
         return params
 
-    return Fault(name, description, unit, tuple(bounds), apply, tuple(changes), fmea)
+    return Fault(name, description, unit, tuple(bounds), apply, tuple(changes), fmea, discrete)
 
 
 def scaling_fault(name: str, description: str, parameter_names: tuple[str, ...], bounds=(0.0, 1.0), *,
-                  fmea: FMEA | None = None) -> Fault:
+                  fmea: FMEA | None = None, discrete: bool = False) -> Fault:
     """A fault that removes the fraction ``m`` of parameters: ``value -> value * (1 - m)``."""
-    return transform_fault(name, description, "1", bounds, {n: _scale_down for n in parameter_names}, fmea=fmea)
+    return transform_fault(name, description, "1", bounds, {n: _scale_down for n in parameter_names}, fmea=fmea,
+                           discrete=discrete)
 
 
 def additive_fault(name: str, description: str, parameter_name: str, unit: str, bounds, *,

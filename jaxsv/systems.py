@@ -51,6 +51,7 @@ __all__ = [
     "ActuatorLoad",
     "OpenLoop",
     "ClosedLoop",
+    "OutputAliases",
 ]
 
 
@@ -388,3 +389,62 @@ class ClosedLoop(_Assembly):
         ext = {k: u[k] for k in self.controller.input_units}
         ds_c, drive = self.controller.derivatives(s, ext, {k: signals[k] for k in self.controller.measurement_units}, params)
         return {**u, **drive}, {**ds_s, **ds_c}, {**signals, **drive}
+
+
+class OutputAliases(System):
+    """``system`` with extra outputs that repeat others under a second name: ``aliases`` is
+    ``((new name, output name), ...)`` (a family's bench vocabulary, :meth:`jaxsv.family.Bench.aliases`).
+    Everything else is the system's own."""
+
+    system: System
+    aliases: tuple[tuple[str, str], ...] = eqx.field(static=True)
+
+    def __check_init__(self):
+        have = self.system.output_units
+        missing = [o for _, o in self.aliases if o not in have]
+        if missing:
+            raise ValueError(f"{type(self.system).__name__} has no output(s) {missing} to alias (outputs {list(have)})")
+        clash = [n for n, o in self.aliases if n in have and n != o]
+        if clash:
+            raise ValueError(f"alias name(s) {clash} are already outputs of {type(self.system).__name__}")
+
+    @property
+    def state_units(self):
+        return self.system.state_units
+
+    @property
+    def input_units(self):
+        return self.system.input_units
+
+    @property
+    def input_defaults(self):
+        return self.system.input_defaults
+
+    @property
+    def output_units(self):
+        have = self.system.output_units
+        return {**have, **{n: have[o] for n, o in self.aliases}}
+
+    @property
+    def default_solver(self):
+        return self.system.default_solver
+
+    @property
+    def free_integrators(self):
+        return self.system.free_integrators
+
+    def check_params(self, params):
+        self.system.check_params(params)
+
+    def state_scales(self, params):
+        return self.system.state_scales(params)
+
+    def initial_state(self, params):
+        return self.system.initial_state(params)
+
+    def rhs(self, t, x, u, params):
+        return self.system.rhs(t, x, u, params)
+
+    def outputs(self, t, x, u, params):
+        out = self.system.outputs(t, x, u, params)
+        return {**out, **{n: out[o] for n, o in self.aliases}}

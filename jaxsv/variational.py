@@ -50,7 +50,7 @@ import numpy as np
 import optimistix as optx
 from jax.custom_derivatives import SymbolicZero
 
-from .simulate import _diffeqsolve, _integrate, _scaled_rhs
+from ._solve import _diffeqsolve, _plain, _scaled_rhs, _zero_tangent
 
 __all__ = ["differentiable_states"]
 
@@ -62,11 +62,6 @@ def differentiable_states(system, params, inputs, ts, x0, jumps, settings, throw
     dynamic, static = eqx.partition((params, x0, inputs, ts, jumps, settings), eqx.is_array)
     form = {"sensitivity": _states, "tangent": _tangent_states}[settings.adjoint]
     return form(system, throw, static, dynamic)
-
-
-def _plain(system, throw, static, dynamic):
-    params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
-    return _integrate(system, params, inputs, ts, x0, jumps, settings, throw)
 
 
 _states = jax.custom_jvp(_plain, nondiff_argnums=(0, 1, 2))
@@ -124,11 +119,6 @@ def _states_jvp(system, throw, static, primals, tangents):
 
 
 _states.defjvp(_states_jvp, symbolic_zeros=True)
-
-
-def _zero_tangent(a):
-    a = jnp.asarray(a)
-    return jnp.zeros_like(a) if jnp.issubdtype(a.dtype, jnp.inexact) else np.zeros(a.shape, dtype=jax.dtypes.float0)
 
 
 def _augmented_solve(system, leaves, p_rebuild, active, with_x0, inputs, ts, x0, jumps, settings, throw):

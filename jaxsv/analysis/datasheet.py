@@ -14,14 +14,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import parameters, units
+from ..family import get_family
 from ..parameters import require_x64
-from ..systems import OpenLoop, PressureLoad
 from .frequency import servo_metrics
-from .operating_point import OperatingPointError
+from .operating_point import _RATE_SCALE, OperatingPointError
 from .static import (
     _drive_per_ampere,
     _rest_inputs,
     _without_coulomb_friction,
+    bench_systems,
     drive_channel,
     flow_curve,
     flow_figures,
@@ -90,24 +91,18 @@ DESCRIPTIONS = {
 """One line per figure (for printed tables)."""
 
 
-def _valve_for(params, drive: str):
-    family = getattr(params, "family", None)
-    if family == "two_stage":
-        from ..valves import TwoStageValve
-
-        return TwoStageValve(drive=drive)
-    raise ValueError(f"no datasheet for valve family {family!r} yet; families: ['two_stage']")
-
-
 def _at_conditions(params, supply_pressure, temperature):
+    """``params`` with the power circuit's supply pressure and temperature replaced."""
+    supply = get_family(params).power_circuit().supply
     if supply_pressure is not None:
-        params = parameters.replace(params, "supply.pressure", supply_pressure)
+        params = parameters.replace(params, f"{supply}.pressure", supply_pressure)
     if temperature is not None:
-        params = parameters.replace(params, "supply.temperature", temperature)
-    if float(params.supply.pressure) <= float(params.supply.return_pressure):
+        params = parameters.replace(params, f"{supply}.temperature", temperature)
+    sec = getattr(params, supply)
+    if float(sec.pressure) <= float(sec.return_pressure):
         raise ValueError(
-            f"supply pressure {float(params.supply.pressure) / 1e6:g} MPa is not above the return pressure "
-            f"{float(params.supply.return_pressure) / 1e6:g} MPa"
+            f"supply pressure {float(sec.pressure) / 1e6:g} MPa is not above the return pressure "
+            f"{float(sec.return_pressure) / 1e6:g} MPa"
         )
     return params
 
@@ -120,28 +115,31 @@ def _null_state(system, params, current_system, x_current, i0):
     drive = drive_channel(system)
     u = _rest_inputs(system, drive, i0 * _drive_per_ampere(system, params, drive))
     missing = [n for n in system.state_names if n not in names_c]
-    if any(n != "current" for n in missing):
+    if any(n != get_family(params).bench.coil_current for n in missing):
         raise ValueError(f"cannot build the null state of {type(system).__name__}: states {missing} unknown")
     x = jnp.stack([x_current[names_c.index(n)] if n in names_c else jnp.asarray(i0, dtype=jnp.float64)
                    for n in system.state_names])
     scale = system.state_scales(params)
-    res = float(jnp.max(jnp.abs(system.rhs(0.0, x, u, params) / scale / 1e4)))
+    res = float(jnp.max(jnp.abs(system.rhs(0.0, x, u, params) / scale / _RATE_SCALE)))
     if not np.isfinite(res) or res > 1e-6:
         raise OperatingPointError(f"the null state of the {drive}-driven valve is not steady (residual {res:.2e})")
     return x, u, drive
 
 
-def datasheet(params, *, supply_pressure=None, temperature=None, drive: str = "current", i_rated=None,
+def datasheet(params, *, supply_pressure=None, temperature=None, drive: str | None = None, i_rated=None,
               points: int = 41, sweep_period: float = 2.0) -> dict:
     """The catalogue figures of a parameter set (bench units; the keys carry the unit).
 
     Args:
         params: the valve's parameter set (faults applied, if any).
-        supply_pressure: supply pressure [Pa] (default: the parameter set's).
-        temperature: oil temperature [K] (default: the parameter set's).
-        drive: ``"current"`` (current amplifier) or ``"voltage"`` (coil voltage, seed 000
-            eq. 1): the input of the frequency response; static figures do not depend on it.
-        i_rated: rated current [A] (default ``torque_motor.i_rated``).
+        supply_pressure: supply pressure [Pa] of the family's power circuit (default: the
+            parameter set's).
+        temperature: oil temperature [K] of that circuit (default: the parameter set's).
+        drive: one of the family's drives (two-stage: ``"current"``, a current amplifier, or
+            ``"voltage"``, the coil voltage of seed 000 eq. 1): the input of the frequency
+            response (default: the bench's drive); static figures do not depend on it (they use
+            the family's bench).
+        i_rated: rated current [A] (default: the family's rated command, ``bench.rated``).
         points, sweep_period: grid size of the steady curves and period [s] of the quasi-static
             sweep (see :func:`jaxsv.analysis.static.static_characteristics`).
 
@@ -158,17 +156,19 @@ def datasheet(params, *, supply_pressure=None, temperature=None, drive: str = "c
     a job for a simulated frequency sweep).
     """
     require_x64()
-    if drive not in ("current", "voltage"):
-        raise ValueError(f"drive must be 'current' or 'voltage', got {drive!r}")
+    fam = get_family(params)
+    drive = fam.bench.drive if drive is None else drive
+    if drive not in fam.drives:
+        raise ValueError(f"drive must be one of {', '.join(map(repr, fam.drives))} for the {fam.name} valve, got {drive!r}")
     params = _at_conditions(params, supply_pressure, temperature)
     ir = rated_current(params, i_rated)
-    valve_c = _valve_for(params, "current")
-    sc = static_characteristics(valve_c, params, i_rated=ir, points=points, sweep_period=sweep_period)
+    sc = static_characteristics(None, params, i_rated=ir, points=points, sweep_period=sweep_period)
     figs = sc.figures.bench()
 
     # rated flow at 1000 psi valve drop: ARP 490's rated-flow condition
-    no_load_c = OpenLoop(valve_c, PressureLoad())
-    p_rated = parameters.replace(params, "supply.pressure", params.supply.return_pressure + RATED_FLOW_DROP)
+    no_load_c = fam.bench_systems()[0]
+    supply = getattr(params, fam.power_circuit().supply)
+    p_rated = parameters.replace(params, fam.supply_pressure_name(), supply.return_pressure + RATED_FLOW_DROP)
     rated = flow_figures(flow_curve(no_load_c, p_rated, jnp.linspace(-ir, ir, points)), ir).rated_flow
 
     # bandwidths of x_v per drive, linearised at the null
@@ -176,7 +176,7 @@ def datasheet(params, *, supply_pressure=None, temperature=None, drive: str = "c
     null = flow_curve(no_load_c, params, jnp.full((1,), i0), start=i0)
     if not bool(null.ok[0]):
         raise OperatingPointError(f"no steady no-load state at the null bias {i0 * 1e3:.4g} mA")
-    system = OpenLoop(_valve_for(params, drive), PressureLoad())
+    system = no_load_c if drive == fam.bench.drive else bench_systems(fam.valve(drive))[0]
     x, u, channel = _null_state(system, params, no_load_c, null.states[0], i0)
     # Coulomb friction has no small-signal slope on a sliding spool, and linearised at rest its
     # smooth form is an arbitrary viscous damper F_c / v_friction: the bandwidths are those of
@@ -189,10 +189,10 @@ def datasheet(params, *, supply_pressure=None, temperature=None, drive: str = "c
     out["bandwidth_90deg_Hz"] = float(sm.bandwidth_90deg_Hz)
     out = {k: out[k] for k in DATASHEET_KEYS}
     out["conditions"] = {
-        "supply_pressure_MPa": float(params.supply.pressure) / 1e6,
-        "return_pressure_MPa": float(params.supply.return_pressure) / 1e6,
-        "temperature_C": float(units.from_si(float(params.supply.temperature), "degC")),
-        "fluid": params.fluid.name,
+        "supply_pressure_MPa": float(supply.pressure) / 1e6,
+        "return_pressure_MPa": float(supply.return_pressure) / 1e6,
+        "temperature_C": float(units.from_si(float(supply.temperature), "degC")),
+        "fluid": getattr(params, fam.power_circuit().fluid).name,
         "drive": drive,
         "params": params.name,
         "rated_flow_valve_drop_psi": 1000.0,

@@ -18,7 +18,6 @@ import numpy as np
 
 from .. import parameters as P
 from ..batching import map_batched
-from ..systems import BlockedPorts, OpenLoop, PressureLoad
 from .envelope import FrequencyPoint
 from .frequency import frequency_response, servo_metrics
 from .linear import linearize, transfer_function
@@ -60,8 +59,9 @@ class Sensitivity(NamedTuple):
 def normalized_sensitivities(figures_fn: Callable, params, names: Sequence[str] | None = None) -> Sensitivity:
     """``d ln y / d ln theta`` of every scalar returned by ``figures_fn(params)`` (a dict name ->
     scalar) with respect to ``names`` (default: every parameter with a non-zero value), by one
-    ``jax.jacfwd`` over logarithmic scale factors of the parameters."""
-    names = list(P.names(params) if names is None else names)
+    ``jax.jacfwd`` over logarithmic scale factors of the parameters; array parameters count
+    element by element (``coils.R[2]``)."""
+    names = list(P.scalar_names(params) if names is None else names)
     nominal = np.array([float(np.asarray(P.get(params, n))) for n in names])
     skipped = tuple(n for n, v in zip(names, nominal) if v == 0.0)
     active = [n for n, v in zip(names, nominal) if v != 0.0]
@@ -83,21 +83,27 @@ def normalized_sensitivities(figures_fn: Callable, params, names: Sequence[str] 
     return Sensitivity(tuple(keys), tuple(active), y, S, skipped)
 
 
-def valve_figures(params, *, freq_Hz: Sequence[float] = (10.0, 50.0, 100.0, 200.0, 500.0), drive: str = "current") -> Callable:
-    """The seed 001 figures of a two-stage valve as a function of its parameters, for
+def valve_figures(params, *, freq_Hz: Sequence[float] = (10.0, 50.0, 100.0, 200.0, 500.0), drive: str | None = None) -> Callable:
+    """The seed 001 figures of a valve as a function of its parameters, for
     :func:`normalized_sensitivities`: the coefficients ``a1..a5, b0, b1`` of the minimal
-    x_v/i transfer function (eq. 17), the -3 dB and -90 deg bandwidths, the static gains
-    (spool position per current and blocked-port pressure gain at the null, no-load flow gain
-    at half rated current) and the magnitude ratio |x_v/i| at ``freq_Hz``.
+    spool-position-per-drive transfer function (eq. 17), the -3 dB and -90 deg bandwidths, the
+    static gains (spool position per drive and blocked-port pressure gain at the null, no-load
+    flow gain at half the rated command) and the magnitude ratio ``|x_v / drive|`` at ``freq_Hz``.
 
-    The transfer function's structure (cancelled poles, relative degree) is fixed at the
-    nominal ``params`` so the coefficients are differentiable.
+    The valve is the family's (``drive``: one of its drives, default the bench's) on the bench
+    loads, in the bench vocabulary (:func:`jaxsv.family.bench_systems`); the rated command is
+    ``bench.rated``, converted to the drive's unit by the drive's steady gain where the drive is
+    not a current. The transfer function's structure (cancelled poles, relative degree) is fixed
+    at the nominal ``params`` so the coefficients are differentiable.
     """
-    from ..valves import TwoStageValve
+    from ..family import bench_systems, get_family
+    from .static import _drive_per_ampere, drive_channel
 
-    channel = "current" if drive == "current" else "voltage"
-    open_ports = OpenLoop(TwoStageValve(drive=drive), PressureLoad())
-    blocked = OpenLoop(TwoStageValve(drive=drive), BlockedPorts())
+    fam = get_family(params)
+    open_ports, blocked = fam.bench_systems() if drive in (None, fam.bench.drive) else bench_systems(fam.valve(drive))
+    channel = drive_channel(open_ports)
+    per_ampere = (lambda p: 1.0) if open_ports.input_units[channel] == "A" else (
+        lambda p: _drive_per_ampere(open_ports, p, channel))
     op0 = operating_point(open_ports, params, 0.0)
     tf0 = transfer_function(linearize(open_ports, params, op0, inputs=[channel], outputs=["x_v"]))
     structure = (tf0.cancelled, tf0.relative_degree)
@@ -112,9 +118,9 @@ def valve_figures(params, *, freq_Hz: Sequence[float] = (10.0, 50.0, 100.0, 200.
         out["bandwidth_3dB_Hz"] = m.bandwidth_3dB_Hz
         out["bandwidth_90deg_Hz"] = m.bandwidth_90deg_Hz
         out["static_gain"] = m.gain0
-        # no-load flow gain in the turbulent metering range (at half rated current): at the
+        # no-load flow gain in the turbulent metering range (at half rated command): at the
         # null itself the edges are inside the radial clearance and the flow is laminar
-        half = 0.5 * p.torque_motor.i_rated * (1.0 if drive == "current" else 0.5 * p.torque_motor.Rc)
+        half = 0.5 * fam.rated(p) * per_ampere(p)
         op_mid = operating_point(open_ports, p, half, x0=op.x, throw=False)
         out["flow_gain"] = linearize(open_ports, p, op_mid, inputs=[channel], outputs=["Q_L"]).dc_gain()[0, 0]
         opb = operating_point(blocked, p, 0.0, throw=False)

@@ -50,13 +50,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import units
+from .. import family, units
 from ..io import display_unit, to_display
 from ..parameters import require_x64
 from ..signals import Constant, Ramp
 from ..simulate import SimulationError, SolverSettings, simulate
 from ..system import System
-from ..systems import BlockedPorts, OpenLoop, PressureLoad
 from .linear import linearize
 from .operating_point import _RATE_SCALE, OperatingPoint, OperatingPointError, newton_iterate
 
@@ -108,8 +107,9 @@ _PATH = np.concatenate([[0.0], np.geomspace(1e-3, 1.0, 12)])  # continuation fra
 
 def bench_systems(valve) -> tuple[System, System]:
     """The two bench set-ups of a valve part: ``(no-load / loaded ports, blocked ports)``, i.e.
-    ``OpenLoop(valve, PressureLoad())`` and ``OpenLoop(valve, BlockedPorts())``."""
-    return OpenLoop(valve, PressureLoad()), OpenLoop(valve, BlockedPorts())
+    ``OpenLoop(valve, PressureLoad(pairs))`` and ``OpenLoop(valve, BlockedPorts(ports))`` on all
+    its ports, in the bench vocabulary of its family (:func:`jaxsv.family.bench_systems`)."""
+    return family.bench_systems(valve)
 
 
 def drive_channel(system: System) -> str:
@@ -124,13 +124,11 @@ def drive_channel(system: System) -> str:
 
 
 def rated_current(params, i_rated=None):
-    """Rated current [A]: ``i_rated`` if given, else ``params.torque_motor.i_rated``."""
+    """Rated current [A]: ``i_rated`` if given, else the family's rated bench command
+    (``bench.rated``, e.g. ``torque_motor.i_rated``)."""
     if i_rated is not None:
         return jnp.asarray(i_rated, dtype=jnp.float64)
-    tm = getattr(params, "torque_motor", None)
-    if tm is None or not hasattr(tm, "i_rated"):
-        raise ValueError(f"{type(params).__name__} has no torque_motor.i_rated: pass i_rated= [A]")
-    return jnp.asarray(tm.i_rated, dtype=jnp.float64)
+    return jnp.asarray(family.get_family(params).rated(params), dtype=jnp.float64)
 
 
 _LINEAR_OUTPUTS = ("current", "x_v", "Q_L", "P_L")
@@ -175,20 +173,26 @@ def _drive_per_ampere(system: System, params, drive: str):
 def _steady_path(system, params, start: dict, target: dict):
     """Steady state at inputs ``target``, continued from the rest state through steady states
     at ``start + (target - start) * q`` for the fractions ``q`` of :data:`_PATH` (``q = 0``:
-    Newton from rest at ``start``). Returns ``(x, outputs, ok)``."""
+    Newton from rest at ``start``). The system's free integrators are held at their rest value
+    (as :func:`jaxsv.analysis.operating_point` holds them). Returns ``(x, outputs, ok)``."""
     scale = jax.lax.stop_gradient(system.state_scales(params))
+    z_rest = system.initial_state(params) / scale
+    free = jnp.asarray([n in system.free_integrators for n in system.state_names])
+
+    def residual(zz, u):
+        return jnp.where(free, zz - z_rest, system.rhs(0.0, zz * scale, u, params) / scale / _RATE_SCALE)
 
     def at(q):
         return {k: start[k] + (target[k] - start[k]) * q for k in target}
 
     def step(z, q):
         u = at(q)
-        res = lambda zz: system.rhs(0.0, zz * scale, u, params) / scale / _RATE_SCALE
-        return newton_iterate(res, z, max_steps=_MAX_NEWTON, atol=1e-12, residual_tol=_STOP_RESIDUAL)[0], None
+        return newton_iterate(lambda zz: residual(zz, u), z, max_steps=_MAX_NEWTON, atol=1e-12,
+                              residual_tol=_STOP_RESIDUAL)[0], None
 
-    z, _ = jax.lax.scan(step, system.initial_state(params) / scale, jnp.asarray(_PATH))
+    z, _ = jax.lax.scan(step, z_rest, jnp.asarray(_PATH))
     x = z * scale
-    res = jnp.max(jnp.abs(system.rhs(0.0, x, target, params) / scale / _RATE_SCALE))
+    res = jnp.max(jnp.abs(residual(z, target)))
     ok = jnp.all(jnp.isfinite(x)) & (res < _OK_RESIDUAL)
     return x, system.outputs(0.0, x, target, params), ok
 
@@ -336,9 +340,10 @@ def pressure_curve(system: System, params, currents, *, start=0.0, drive_per_amp
 def leakage_curve(system: System, params, currents, *, start=0.0, drive_per_ampere=None) -> StaticCurve:
     """Internal-leakage curve (seed 002 sec. 4.1; ARP 490 "internal leakage": total flow from
     pressure to return with zero control flow, i.e. blocked ports, against current): outputs
-    ``Q_supply`` (total), ``Q_pilot`` (pilot stage) and ``Q_spool_supply`` (power stage)
-    [m^3/s] on :class:`jaxsv.BlockedPorts`. The same steady states as :func:`pressure_curve`."""
-    _require(system, ["Q_supply", "Q_pilot", "Q_spool_supply"], "the leakage curve")
+    ``Q_supply`` (total) and, where the valve splits it, ``Q_pilot`` (pilot stage) and
+    ``Q_spool_supply`` (power stage) [m^3/s] on :class:`jaxsv.BlockedPorts`. The same steady
+    states as :func:`pressure_curve`."""
+    _require(system, ["Q_supply"], "the leakage curve")
     return steady_states(system, params, currents, start=start, drive_per_ampere=drive_per_ampere)
 
 
@@ -412,15 +417,14 @@ def _cycle(offset, first, swing, t1, t2):
 
 
 def _without_coulomb_friction(params):
-    """``params`` with every Coulomb friction force (parameters named ``*.F_coulomb``) set to
-    zero. Linearised at rest, the smooth friction ``F_c tanh(v / v_f)`` is a viscous damper
+    """``params`` with every Coulomb friction force of the family (``bench.coulomb_friction``)
+    set to zero. Linearised at rest, the smooth friction ``F_c tanh(v / v_f)`` is a viscous damper
     ``F_c / v_f`` (2e4 N s/m for 2 N), while a sweeping spool slides with ``|v| >> v_f`` where
     its slope vanishes: the sliding valve's lag is the frictionless one."""
     from .. import parameters
 
-    for name in parameters.names(params):
-        if name.endswith(".F_coulomb"):
-            params = parameters.replace(params, name, 0.0)
+    for name in family.get_family(params).bench.coulomb_friction:
+        params = parameters.replace(params, name, jnp.zeros_like(parameters.get(params, name)))
     return params
 
 
@@ -677,7 +681,8 @@ def pressure_gain(system: System, params, *, start=0.0, i_rated=None, fraction=0
     secant ``2 fraction (Ps - Pr) / (i_high - i_low)``.
     """
     ir = float(rated_current(params, i_rated))
-    dP = float(params.supply.pressure - params.supply.return_pressure)
+    supply = family.get_family(params).power_supply(params)
+    dP = float(supply.Ps - supply.Pr)
     target = fraction * dP
     start = float(start)
     h = 1e-5 * ir  # x_v ~ nm: well inside the edge rounding, where P_L(i) is still linear
@@ -713,9 +718,10 @@ def leakage(system: System, params, *, current=0.0, drive_per_ampere=None) -> Le
     """Internal leakage (ARP 490: total internal flow from pressure to return with zero control
     flow, usually measured at null, where a critical-centre spool leaks most: the *null
     leakage*) at ``current`` [A] on blocked ports, split into pilot stage and power stage
-    (seed 002 sec. 4.1 reports both)."""
+    (seed 002 sec. 4.1 reports both; ``nan`` where the valve does not split it)."""
     c = leakage_curve(system, params, jnp.full((1,), float(current)), start=float(current), drive_per_ampere=drive_per_ampere)
-    return Leakage(c["Q_supply"][0], c["Q_pilot"][0], c["Q_spool_supply"][0], c.current[0])
+    part = {n: c[n][0] if n in c.outputs else jnp.full_like(c["Q_supply"][0], jnp.nan) for n in ("Q_pilot", "Q_spool_supply")}
+    return Leakage(c["Q_supply"][0], part["Q_pilot"], part["Q_spool_supply"], c.current[0])
 
 
 def _first_crossing(levels, value, cur):
@@ -877,7 +883,8 @@ class StaticCharacteristics(NamedTuple):
 
 def static_characteristics(valve, params, *, i_rated=None, points=41, sweep_period=2.0, samples=2001,
                            detection=None, settings=None) -> StaticCharacteristics:
-    """Every static figure of ``valve`` (a valve part, e.g. ``TwoStageValve(drive="current")``)
+    """Every static figure of ``valve`` (a valve part, e.g. ``TwoStageValve(drive="current")``;
+    ``None``: the bench systems of the parameter set's family, :meth:`jaxsv.family.Family.bench_systems`)
     with parameter set ``params`` at its supply pressure and temperature:
 
     1. the steady no-load flow curve over ``+-i_rated`` (``points`` currents), the null bias
@@ -887,7 +894,7 @@ def static_characteristics(valve, params, *, i_rated=None, points=41, sweep_peri
     3. a quasi-static no-load sweep over +-rated current of period ``sweep_period`` [s] for
        the hysteresis (:func:`hysteresis`), and the threshold test (:func:`threshold`).
     """
-    no_load, blocked = bench_systems(valve)
+    no_load, blocked = family.get_family(params).bench_systems() if valve is None else bench_systems(valve)
     ir = rated_current(params, i_rated)
     flow = flow_curve(no_load, params, jnp.linspace(-ir, ir, points))
     if not bool(jnp.all(flow.ok)):

@@ -53,13 +53,27 @@ def add_system_options(p, default_drive: str = "current") -> None:
     p.add_argument("--load-pressure-MPa", type=float, default=0.0, metavar="P", help="load pressure P_A - P_B for --ports loaded [0]")
 
 
-def build_system(a):
-    """``(system, drive channel, its SI unit, constant inputs)`` from the system options."""
-    from ..systems import BlockedPorts, ClosedLoop, OpenLoop, PressureLoad
-    from ..valves import TwoStageValve
+def build_system(a, params=None):
+    """``(system, drive channel, its SI unit, constant inputs)`` from the system options, for
+    the family of ``params`` (default: the ``--params`` set): its standard loop, or its valve
+    on the bench's loads."""
+    from .. import load_params
+    from ..family import FamilyError, bench_systems, get_family
 
+    fam = get_family(load_params(a.params) if params is None else params)
     if a.system == "closed-loop":
-        return ClosedLoop(TwoStageValve(drive="voltage")), "reference", "V", {}
-    system = OpenLoop(TwoStageValve(drive=a.drive), BlockedPorts() if a.ports == "blocked" else PressureLoad())
-    const = {"load_pressure": a.load_pressure_MPa * 1e6} if a.ports == "loaded" else {}
-    return system, a.drive, system.input_units[a.drive], const
+        if fam.make_closed_loop is None:
+            raise InputError(f"--system closed-loop: the {fam.name} family has no standard loop")
+        system = fam.make_closed_loop()
+    else:
+        try:
+            valve = fam.bench_valve() if a.drive == fam.bench.drive else fam.valve(a.drive)
+        except FamilyError as e:
+            raise InputError(f"--drive: {e}") from None
+        system = bench_systems(valve)[1 if a.ports == "blocked" else 0]
+    required = [n for n in system.input_names if n not in system.input_defaults]
+    if len(required) != 1:
+        raise InputError(f"the {fam.name} system has input channels {required}: the CLI drives one "
+                         f"(--drive {fam.bench.drive} drives the bench command)")
+    const = {"load_pressure": a.load_pressure_MPa * 1e6} if a.ports == "loaded" and a.system != "closed-loop" else {}
+    return system, required[0], system.input_units[required[0]], const

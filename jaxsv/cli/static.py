@@ -138,14 +138,14 @@ def run_static(a) -> int:
     from .. import io, units
     from ..analysis import static as st
     from ..analysis.operating_point import OperatingPointError
-    from ..valves import TwoStageValve
+    from ..family import get_family
 
     _check_static_args(a)
     io.check_writable(a.output, a.overwrite)
     if a.plot:
         io.check_writable(a.plot, a.overwrite)
     params = load_faulted(a)
-    no_load, blocked = st.bench_systems(TwoStageValve(drive="current"))
+    no_load, blocked = get_family(params).bench_systems()
     ir = float(st.rated_current(params))
     span = (a.max_current_mA * 1e-3 if a.max_current_mA is not None else (0.05 * ir if a.curve == "pressure" else ir))
     system = blocked if a.curve in ("pressure", "leakage") else no_load
@@ -179,7 +179,8 @@ def run_static(a) -> int:
         return 0
 
     if a.curve == "family":
-        dP = float(params.supply.pressure - params.supply.return_pressure)
+        supply = get_family(params).power_supply(params)
+        dP = float(supply.Ps - supply.Pr)
         pmax = a.max_load_pressure_MPa * 1e6 if a.max_load_pressure_MPa is not None else 0.95 * dP
         if a.currents_mA is not None:
             currents = np.array(_float_list(a.currents_mA, "--currents-mA")) * 1e-3

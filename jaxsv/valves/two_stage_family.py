@@ -27,6 +27,7 @@ FAMILY = register_family(Family(
         pilot_leakage="Q_pilot",
         power_leakage="Q_spool_supply",
         coil_current="current",
+        coulomb_friction=("spool.F_coulomb",),
     ),
     default_params="moog31",
     make_closed_loop=_closed_loop,

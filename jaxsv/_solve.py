@@ -1,0 +1,84 @@
+"""The solve core shared by :func:`jaxsv.simulate` and the derivative forms
+(:mod:`jaxsv.variational`, :mod:`jaxsv.discrete_adjoint`): the solver table, the step-size
+controller, the scaled right-hand side and the one ``diffeqsolve`` call. Private: nothing here
+is public API, and this module imports none of its users (no import circle).
+"""
+
+from __future__ import annotations
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+_SOLVERS = {
+    "tsit5": diffrax.Tsit5,
+    "dopri5": diffrax.Dopri5,
+    "dopri8": diffrax.Dopri8,
+    "heun": diffrax.Heun,
+    "kvaerno3": diffrax.Kvaerno3,
+    "kvaerno4": diffrax.Kvaerno4,
+    "kvaerno5": diffrax.Kvaerno5,
+}
+
+
+def _controller(settings, jumps, norm=None):
+    """The step-size controller of a :class:`jaxsv.SolverSettings`: PI on the scaled states
+    (``norm`` of the error, default RMS), clipped at the input's jump times."""
+    extra = {} if norm is None else {"norm": norm}
+    controller = diffrax.PIDController(
+        rtol=settings.rtol, atol=settings.atol, pcoeff=settings.pcoeff, icoeff=settings.icoeff, dtmax=settings.dtmax, **extra
+    )
+    return controller if jumps is None else diffrax.ClipStepSizeController(controller, jump_ts=jumps)
+
+
+def _scaled_rhs(system, scale, t, z, inputs, params):
+    """d z / d t of the scaled state ``z = x / scale``."""
+    return system.rhs(t, z * scale, {k: s(t) for k, s in inputs.items()}, params) / scale
+
+
+def _diffeqsolve(field, y0, args, ts, jumps, settings, throw, *, adjoint=None, norm=None, saveat=None):
+    """``field`` integrated from ``ts[0]`` to ``ts[-1]`` and saved at ``ts`` (or as ``saveat``
+    says) with the settings' solver and step-size controller (the one call shared by plain,
+    augmented and recorded solves)."""
+    return diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        _SOLVERS[settings.solver](),
+        t0=ts[0],
+        t1=ts[-1],
+        dt0=None,
+        y0=y0,
+        args=args,
+        saveat=diffrax.SaveAt(ts=ts) if saveat is None else saveat,
+        stepsize_controller=_controller(settings, jumps, norm),
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+        max_steps=settings.max_steps,
+        throw=throw,
+    )
+
+
+def _scaled_solve(system, params, inputs, ts, x0, jumps, settings, throw, *, adjoint=None, saveat=None):
+    """The diffrax solution on the scaled states from ``x0`` (default: the rest state), and the
+    scales (held constant under differentiation)."""
+    scale = jax.lax.stop_gradient(system.state_scales(params))
+    x0 = system.initial_state(params) if x0 is None else x0
+    sol = _diffeqsolve(lambda t, z, args: _scaled_rhs(system, scale, t, z, *args), x0 / scale, (inputs, params), ts, jumps,
+                       settings, throw, adjoint=adjoint, saveat=saveat)
+    return sol, scale
+
+
+def _integrate(system, params, inputs, ts, x0, jumps, settings, throw, adjoint=None):
+    """States at ``ts`` (unscaled), the diffrax result code, accepted+rejected and rejected steps."""
+    sol, scale = _scaled_solve(system, params, inputs, ts, x0, jumps, settings, throw, adjoint=adjoint)
+    return sol.ys * scale, sol.result, sol.stats["num_steps"], sol.stats["num_rejected_steps"]
+
+
+def _plain(system, throw, static, dynamic):
+    params, x0, inputs, ts, jumps, settings = eqx.combine(dynamic, static)
+    return _integrate(system, params, inputs, ts, x0, jumps, settings, throw)
+
+
+def _zero_tangent(a):
+    a = jnp.asarray(a)
+    return jnp.zeros_like(a) if jnp.issubdtype(a.dtype, jnp.inexact) else np.zeros(a.shape, dtype=jax.dtypes.float0)
