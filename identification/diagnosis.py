@@ -25,6 +25,9 @@ Statistics (noise levels known, as the experiments state them):
   interval, not a bound, says "zero is possible";
 * standard errors from the Gauss-Newton covariance ``(J^T J)^-1`` of each hypothesis, 95 %
   interval ``m +- 1.96 se`` cut to the range;
+* a *discrete* fault (:attr:`jaxsv.faults.Fault.discrete`: a coil disconnected) is not fitted
+  but evaluated at its end value (standard error 0), and counts no magnitude in ``k`` below;
+  combinations of any size may be listed (``pairs=[("coil_cut_1", "coil_cut_2", "coil_cut_3")]``);
 * ranking by BIC, ``chi2 + k ln n`` (``k`` fault magnitudes, ``n`` data residuals), or AIC
   ``chi2 + 2 k``; ``posterior`` normalises ``prior * exp(-BIC / 2)``: uniform over the
   hypotheses, or (``priors="fmea"``) the FMEA failure rates of seed 000 Table 1 over
@@ -123,10 +126,13 @@ class _Hypotheses(eqx.Module):
     sigma: jnp.ndarray
     nuisance_lower: jnp.ndarray
     nuisance_upper: jnp.ndarray
+    fixed: jnp.ndarray  # per candidate: the end value of a discrete fault, nan for a fitted one
 
     def magnitudes(self, z, idx):
-        """All candidate faults' magnitudes (zeros but the hypothesis' own)."""
+        """All candidate faults' magnitudes (zeros but the hypothesis' own; a discrete fault at
+        its end value, its coordinate unused)."""
         m = jnp.clip(self.scale[idx] * z[:idx.shape[0]], self.lower[idx], self.upper[idx])
+        m = jnp.where(jnp.isnan(self.fixed[idx]), m, self.fixed[idx])
         return jnp.zeros(len(self.faults)).at[idx].set(m)
 
     def params_at(self, z, idx):
@@ -170,6 +176,8 @@ class FaultEstimate:
         u = "" if self.unit == "1" else f" {self.unit}"
         if self.at_bound:
             return f"{self.fault} = {self.magnitude:.4g}{u} (at the end of its search range)"
+        if self.std_error == 0.0:
+            return f"{self.fault} = {self.magnitude:.4g}{u} (a discrete failure, evaluated at its end value)"
         return f"{self.fault} = {self.magnitude:.4g}{u} +- {self.std_error:.2g} (95 % [{self.ci95[0]:.4g}, {self.ci95[1]:.4g}])"
 
 
@@ -285,8 +293,10 @@ def _model(params, experiments, faults, nuisance):
     nlo, nhi = nuisance.limits(params)
     rng = np.array([_search_range(params, get_fault(params, f)) for f in faults]).reshape(-1, 2)
     scale = np.array([get_fault(params, f).bounds[1] - get_fault(params, f).bounds[0] for f in faults])
+    fixed = np.array([get_fault(params, f).bounds[1] if get_fault(params, f).discrete else np.nan for f in faults])
     return _Hypotheses(params, tuple(experiments), tuple(faults), names, jnp.asarray(rng[:, 0]), jnp.asarray(rng[:, 1]),
-                       jnp.asarray(scale), jnp.asarray(centre), jnp.asarray(sigma), jnp.asarray(nlo), jnp.asarray(nhi))
+                       jnp.asarray(scale), jnp.asarray(centre), jnp.asarray(sigma), jnp.asarray(nlo), jnp.asarray(nhi),
+                       jnp.asarray(fixed, dtype=jnp.float64))
 
 
 def _nuisance_start(model, params):
@@ -333,12 +343,13 @@ _params_at = eqx.filter_jit(lambda model, z, idx: model.params_at(z, idx))  # ea
 
 def _hypothesis(model, b, k, idx, n_data, params, names):
     z, R, J = b.z[k], b.residuals[k], b.jacobian[k]
-    d = len(idx)
+    discrete = ~np.isnan(np.asarray(model.fixed)[np.asarray(idx, int)])
+    d = int(np.sum(~discrete))  # fitted magnitudes (a discrete fault is evaluated, not fitted)
     chi2 = float(np.sum(R[:n_data] ** 2))
     prior = float(np.sum(R[n_data:] ** 2))
     finite = np.isfinite(chi2)
     ests = []
-    if d and finite:
+    if len(idx) and finite:
         JtJ = J.T @ J
         cov = np.linalg.pinv(JtJ) if not np.all(np.isfinite(JtJ)) or np.linalg.cond(JtJ) > 1e14 else np.linalg.inv(JtJ)
         mags = np.asarray(_magnitudes(model, jnp.asarray(z), jnp.asarray(idx)))
@@ -348,7 +359,9 @@ def _hypothesis(model, b, k, idx, n_data, params, names):
             m = float(mags[f])
             se = float(model.scale[f]) * math.sqrt(max(cov[j, j], 0.0))
             at = m <= lo + 1e-9 * (hi - lo) or m >= hi - 1e-9 * (hi - lo)
-            if at:  # clipped: the data say only that the best magnitude lies beyond the search range
+            if discrete[j]:  # evaluated at its end value: nothing estimated
+                se, at = 0.0, False
+            elif at:  # clipped: the data say only that the best magnitude lies beyond the search range
                 se = math.nan
             ci = (lo, hi) if at else (max(m - 1.96 * se, lo), min(m + 1.96 * se, hi))
             ests.append(FaultEstimate(fault.name, fault.unit, m, se, ci, fault.bounds, bool(at)))
@@ -426,7 +439,8 @@ def diagnose(
         nominal_params: the valve's nominal (healthy) parameters.
         experiments: :mod:`identification.experiments` objects (time, frequency, static).
         faults: candidate faults (default: every registered fault of the parameters' family).
-        pairs: also every pair of candidates (``True``), or the listed pairs.
+        pairs: also every pair of candidates (``True``), or the listed combinations (tuples of
+            any size, e.g. three cut coils).
         nuisance: normal variation (:class:`Nuisance` or a mapping name -> (low, high) SI).
         criterion: ``"bic"`` or ``"aic"``.
         priors: ``None`` (uniform over hypotheses) or ``"fmea"`` (failure rates over
@@ -459,9 +473,10 @@ def diagnose(
     groups += [(np.array(plain, int).reshape(-1, 1), starts)] if plain else []
     groups += [(np.array([[k]]), (SEPARATE[f],)) for k, f in enumerate(names) if f in SEPARATE]
     if pairs:
-        pl = list(itertools.combinations(range(len(names)), 2)) if pairs is True else \
-            [(names.index(get_fault(nominal_params, a).name), names.index(get_fault(nominal_params, b).name)) for a, b in pairs]
-        groups.append((np.array(pl, int).reshape(-1, 2), starts))
+        combos = list(itertools.combinations(range(len(names)), 2)) if pairs is True else \
+            [tuple(names.index(get_fault(nominal_params, f).name) for f in c) for c in pairs]
+        for size in sorted({len(c) for c in combos}):
+            groups.append((np.array([c for c in combos if len(c) == size], int).reshape(-1, size), starts))
     hyps, iters, healthy = [], 0, None
     for idx, group_starts in groups:
         b, best, aux = _solve(model, idx, tuple(group_starts), z_nuis, max_iterations=max_iterations, progress=progress)
