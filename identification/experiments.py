@@ -122,7 +122,11 @@ class TimeDomain(eqx.Module):
         """
         sig = history.signals
         if inputs is None:
-            channel = next(n for n in system.input_names if n not in system.input_defaults)
+            required = [n for n in system.input_names if n not in system.input_defaults]
+            if len(required) != 1:
+                raise ValueError(f"{type(system).__name__} has input channels {required}: say which bench column drives "
+                                 "each (inputs={channel: quantity}), or use the family's bench systems (one command)")
+            channel = required[0]
             quantity = {"current": "current", "voltage": "voltage", "reference": "voltage"}.get(channel, channel)
             inputs = {channel: quantity}
         missing = [q for q in inputs.values() if q not in sig]

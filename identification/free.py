@@ -13,7 +13,8 @@ Gauss-Newton are not scale-invariant, so reparametrise to O(1)):
 * no finite bound: affine, ``theta = theta_0 + s z`` with ``s = |theta_0|`` (or 1).
 
 Bounds default to each parameter's physical range from its metadata
-(``jaxsv.parameters.info``); give tighter ones when you know more.
+(``jaxsv.parameters.info``); give tighter ones when you know more. An element of an array
+parameter is freed by its indexed name (``coils.R[2]``).
 """
 
 from __future__ import annotations
@@ -117,6 +118,9 @@ def free_parameters(params, names: Sequence[str], bounds: Mapping[str, tuple] | 
             raise ValueError(f"bounds of {n} [{low:g}, {high:g}] {info.unit} leave its physical range [{plo:g}, {phi:g}]")
         if not low < high:
             raise ValueError(f"bounds of {n} must satisfy lower < upper, got [{low:g}, {high:g}]")
+        if np.ndim(info.value) != 0:
+            raise ValueError(f"{n} is an array of shape {np.shape(info.value)}: free its elements by name, "
+                             f"e.g. {n}[0]")
         v = float(np.asarray(info.value))
         if not low <= v <= high:
             raise ValueError(f"the start of {n} = {v:g} {info.unit} lies outside its bounds [{low:g}, {high:g}]")

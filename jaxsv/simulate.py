@@ -106,7 +106,7 @@ class SimulationResult(eqx.Module):
     """Named outputs and states at the requested times.
 
     ``result["x_v"]`` is an output (SI units, see ``output_units``); ``states`` has one column
-    per entry of ``state_names``. In a batch every array gains leading batch axes and ``ok``
+    per entry of ``state_names`` (``result["i"]`` gives the columns of an array state ``i``). In a batch every array gains leading batch axes and ``ok``
     says which points succeeded (failed points hold non-finite values: mask them).
     """
 
@@ -126,6 +126,9 @@ class SimulationResult(eqx.Module):
             return self.outputs[name]
         if name in self.state_names:
             return self.states[..., self.state_names.index(name)]
+        entries = [k for k, n in enumerate(self.state_names) if n.startswith(name + "[")]
+        if entries:  # an array state: its flat entries, in order (``i`` -> ``i[0]``, ``i[1]``...)
+            return self.states[..., np.asarray(entries)]
         raise KeyError(f"no output or state {name!r}; outputs are {sorted(self.outputs)}")
 
     def unit(self, name: str) -> str:

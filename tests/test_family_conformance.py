@@ -102,6 +102,8 @@ def test_command_drives_each_channel_with_its_weight(case):
     """The bench command equals driving the bench valve's channels one by one with their weights."""
     fam, spec, p, no_load, _ = case
     raw = jaxsv.OpenLoop(fam.valve(fam.bench.drive))
+    if fam.bench_valve() == raw.valve:
+        pytest.skip("the bench command is the valve's one drive channel itself")
     c = 0.4 * float(fam.rated(p))
     ts = jnp.linspace(0.0, spec.horizon, 11)
     a = jaxsv.simulate(no_load, p, {fam.bench.command: c}, ts)

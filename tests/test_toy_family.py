@@ -84,6 +84,8 @@ def test_loop_of_custom_parts_holds_its_free_integrator_and_has_no_steady_error(
     assert jaxsv.OpenLoop(tf.ToyValve(spring=False)).free_integrators == ("x",)
     r = jaxsv.simulate(loop, p, {"y_ref": jaxsv.signals.Step(1.0, start=1e-3)}, jnp.linspace(0.0, 0.5, 51))
     np.testing.assert_allclose(r["x"][-1], 1e-4, rtol=1e-3)
+    assert r["i"].shape == (51, 2)  # the array state's columns; equal coils, equal voltages
+    np.testing.assert_allclose(r["i"][:, 0], r["i[1]"], rtol=1e-12, atol=1e-15)
     op = operating_point(loop, p, {"y_ref": 1.0}, x0=r.states[-1])
     np.testing.assert_allclose(op["x"], 1e-4, rtol=1e-9)
     # no spring: the steady force, and so the coil voltage the integral state carries, is zero

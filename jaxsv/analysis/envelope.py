@@ -22,6 +22,7 @@ import numpy as np
 
 from .. import parameters as P
 from ..batching import map_batched
+from ..family import get_family
 from ..faults import apply_fault
 from .frequency import ServoMetrics, _to_bode, frequency_response, servo_metrics
 from .linear import linearize
@@ -29,13 +30,17 @@ from .operating_point import operating_point
 
 __all__ = ["grid_params", "PointResponse", "FrequencyPoint", "Envelope", "frequency_envelope", "AXIS_ALIASES"]
 
-AXIS_ALIASES = {"temperature": "supply.temperature", "pressure": "supply.pressure", "supply_pressure": "supply.pressure"}
+AXIS_ALIASES = {"temperature": "temperature", "pressure": "pressure", "supply_pressure": "pressure"}
+"""Axis names for the fields of the family's power-circuit supply section (``supply.pressure``
+for the two-stage valve; :meth:`jaxsv.family.Family.power_circuit`)."""
 
 
 def _set_axis(params, axis: str, value):
     if axis.startswith("fault:"):
         return apply_fault(params, axis[len("fault:"):], value)
-    return P.replace(params, AXIS_ALIASES.get(axis, axis), value)
+    if axis in AXIS_ALIASES:
+        axis = f"{get_family(params).power_circuit().supply}.{AXIS_ALIASES[axis]}"
+    return P.replace(params, axis, value)
 
 
 def grid_params(params, axes: Mapping[str, object]):

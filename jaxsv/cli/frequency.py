@@ -126,19 +126,21 @@ def run_envelope(a) -> int:
     from .. import io, plotting
     from ..analysis import frequency_envelope
     from ..batching import ProgressPrinter
+    from ..family import get_family
 
     params, system, channel, inputs, output, freqs = _prepare(a)
     if a.points_output:
         io.check_writable(a.points_output, a.overwrite)
     axes = {}
+    supply = get_family(params).power_circuit().supply
     if a.temperature_C:
-        axes["supply.temperature"] = _axis(a.temperature_C) + 273.15
+        axes[f"{supply}.temperature"] = _axis(a.temperature_C) + 273.15
     if a.supply_psi and a.supply_MPa:
         raise InputError("give the supply-pressure axis once: --supply-psi or --supply-MPa")
     if a.supply_psi:
-        axes["supply.pressure"] = _axis(a.supply_psi) * _PSI
+        axes[f"{supply}.pressure"] = _axis(a.supply_psi) * _PSI
     if a.supply_MPa:
-        axes["supply.pressure"] = _axis(a.supply_MPa) * 1e6
+        axes[f"{supply}.pressure"] = _axis(a.supply_MPa) * 1e6
     for text in a.axis:
         name, eq, spec = text.partition("=")
         if not eq:
