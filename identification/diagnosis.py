@@ -275,8 +275,8 @@ def _search_range(params, fault) -> tuple[float, float]:
         return lo, hi
     for n in fault.parameters:
         plo, phi = P.info(params, n).bounds
-        v = float(np.asarray(P.get(q, n)))
-        if not plo <= v <= phi:
+        v = np.asarray(P.get(q, n))  # an array parameter (all coils) element-wise
+        if not np.all((plo <= v) & (v <= phi)):
             return lo, hi
     return m, hi
 

@@ -136,8 +136,12 @@ FAULTS = tuple(
     scaling_fault(f"coil_cut_{k + 1}", f"coil {k + 1} disconnected: its force constant coil.K[{k}] lost", (f"coil.K[{k}]",),
                   discrete=True)
     for k in range(2)
-) + (scaling_fault("edge_clog", "metering edges clogged: this fraction of the port width ports.w lost", ("ports.w",),
-                   bounds=(0.0, 0.9)),)
+) + (
+    scaling_fault("edge_clog", "metering edges clogged: this fraction of the port width ports.w lost", ("ports.w",),
+                  bounds=(0.0, 0.9)),
+    scaling_fault("coils_weak", "both coils weakened: this fraction of every force constant coil.K lost", ("coil.K",),
+                  bounds=(0.0, 0.9)),
+)
 
 
 def _register() -> Family:
