@@ -233,17 +233,19 @@ def run_envelope(a) -> int:
     from .. import io, plotting
     from ..analysis import frequency_envelope
     from ..batching import ProgressPrinter
+    from ..family import get_family
 
     params, system, channel, inputs, output, freqs = _prepare(a, {"--points-output": (a.points_output, "csv")})
     axes, shown = {}, []
+    supply = get_family(params).power_circuit().supply  # the family's power supply section
     if a.temperature_axis:
-        axes["supply.temperature"] = _axis(a.temperature_axis, "--temperature-C") + 273.15
-        shown.append(("oil temperature", axes["supply.temperature"] - 273.15, "C"))
+        axes[f"{supply}.temperature"] = _axis(a.temperature_axis, "--temperature-C") + 273.15
+        shown.append(("oil temperature", axes[f"{supply}.temperature"] - 273.15, "C"))
     for text, factor, unit, opt in ((a.supply_axis_MPa, 1e6, "MPa", "--supply-pressure-MPa"),
                                     (a.supply_axis_psi, PSI, "psi", "--supply-pressure-psi")):
         if text:
-            axes["supply.pressure"] = _axis(text, opt) * factor
-            shown.append(("supply pressure", axes["supply.pressure"] / factor, unit))
+            axes[f"{supply}.pressure"] = _axis(text, opt) * factor
+            shown.append(("supply pressure", axes[f"{supply}.pressure"] / factor, unit))
     for text in a.axis:
         name, eq, spec = text.partition("=")
         if not eq:
