@@ -258,7 +258,6 @@ def load_faulted(a):
     conditions of :func:`add_conditions` where the command has them (set on the supply of the
     family's power circuit)."""
     from .. import apply_faults, load_params, parameters
-
     from ..family import get_family
 
     base = load_params(a.params)
