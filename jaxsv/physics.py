@@ -19,6 +19,7 @@ __all__ = [
     "laminar_gap_flow",
     "smooth_stop_force",
     "coulomb_friction",
+    "stribeck_friction",
     "chamber_pressure_rate",
 ]
 
@@ -110,6 +111,20 @@ def coulomb_friction(v, force, velocity_width):
     (a viscous approximation of sticking); keep it well below the velocities of interest.
     """
     return -force * jnp.tanh(v / velocity_width)
+
+
+def stribeck_friction(v, coulomb, stiction, stribeck_velocity, velocity_width):
+    """Smooth stiction-Coulomb friction [N] (Armstrong-Helouvry's static map, the form of
+    AMESim's spool-friction submodels)::
+
+        F = -(F_c + (F_s - F_c) exp(-(v / v_s)^2)) tanh(v / velocity_width)
+
+    ``coulomb`` F_c and ``stiction`` F_s [N] (F_s >= F_c), ``stribeck_velocity`` v_s [m/s]
+    where the breakaway excess decays, ``velocity_width`` [m/s] the smoothing of the sign
+    (:func:`coulomb_friction` is the case F_s = F_c). Viscous friction is added by the caller.
+    """
+    level = coulomb + (stiction - coulomb) * jnp.exp(-((v / stribeck_velocity) ** 2))
+    return coulomb_friction(v, level, velocity_width)
 
 
 def chamber_pressure_rate(beta, volume, net_inflow, volume_rate):

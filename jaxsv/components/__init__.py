@@ -6,13 +6,18 @@ Components never import assemblies (``jaxsv.valves``, ``jaxsv.systems``); they d
 
 from .actuator import Actuator as Actuator
 from .controllers import Controller as Controller
+from .double_spool import DoubleSystemSpool as DoubleSystemSpool
 from .feedback_spring import FeedbackSpring as FeedbackSpring
 from .flapper_nozzle import FlapperNozzle as FlapperNozzle
 from .flapper_nozzle import PilotFlows as PilotFlows
+from .magnetic_motor import Coils as Coils
+from .magnetic_motor import MagneticCircuit as MagneticCircuit
 from .sensors import LVDT as LVDT
 from .spool import Spool as Spool
+from .spool_loop import SpoolPositionLoop as SpoolPositionLoop
 from .spool_ports import EdgeFlows as EdgeFlows
 from .spool_ports import SpoolPorts as SpoolPorts
+from .spring_tube import SpringTubeArmature as SpringTubeArmature
 from .supply import Supply as Supply
 from .torque_motor import Armature as Armature
 from .torque_motor import TorqueMotor as TorqueMotor

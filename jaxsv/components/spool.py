@@ -29,7 +29,15 @@ from ..parameters import Section, parameter
 from ..physics import coulomb_friction, smooth_abs, smooth_pos, smooth_stop_force
 from .spool_ports import EdgeFlows
 
-__all__ = ["Spool"]
+__all__ = ["Spool", "steady_flow_force"]
+
+
+def steady_flow_force(edges: EdgeFlows, Cd, Cv, jet_angle, signs):
+    """Steady (Bernoulli) flow force on a spool [N] (Merritt; seed 002 eq. 17 per edge):
+    ``-sum_i s_i 2 C_d C_v cos(theta_j) A_i |dp_i|``, each edge's jet tending to close it
+    (``signs``: d(opening)/d(x_v) of each edge)."""
+    k = 2.0 * Cd * Cv * jnp.cos(jet_angle)
+    return -k * sum(s * a * smooth_abs(dp, 1e3) for s, a, dp in zip(signs, edges.area, edges.dp))
 
 
 class Spool(Section):
@@ -60,9 +68,8 @@ class Spool(Section):
         return self.Vv0 + self.Av * x_v, self.Vv0 - self.Av * x_v
 
     def steady_flow_force(self, edges: EdgeFlows, Cd, signs):
-        """Steady (Bernoulli) flow force on the spool [N]."""
-        k = 2.0 * Cd * self.Cv * jnp.cos(self.jet_angle)
-        return -k * sum(s * a * smooth_abs(dp, 1e3) for s, a, dp in zip(signs, edges.area, edges.dp))
+        """Steady (Bernoulli) flow force on the spool [N] (:func:`steady_flow_force`)."""
+        return steady_flow_force(edges, Cd, self.Cv, self.jet_angle, signs)
 
     def transient_flow_force(self, v_v, P_A, P_B, Ps, Pr, Cd, w, rho):
         """Transient flow force on the spool [N], as a damping (Merritt)."""
