@@ -5,7 +5,9 @@ Components never import assemblies (``jaxsv.valves``, ``jaxsv.systems``); they d
 """
 
 from .actuator import Actuator as Actuator
+from .controllers import PID as PID
 from .controllers import Controller as Controller
+from .controllers import Proportional as Proportional
 from .double_spool import DoubleSystemSpool as DoubleSystemSpool
 from .feedback_spring import FeedbackSpring as FeedbackSpring
 from .flapper_nozzle import FlapperNozzle as FlapperNozzle
@@ -13,6 +15,7 @@ from .flapper_nozzle import PilotFlows as PilotFlows
 from .magnetic_motor import Coils as Coils
 from .magnetic_motor import MagneticCircuit as MagneticCircuit
 from .sensors import LVDT as LVDT
+from .sensors import LVDTSensor as LVDTSensor
 from .spool import Spool as Spool
 from .spool_loop import SpoolPositionLoop as SpoolPositionLoop
 from .spool_ports import EdgeFlows as EdgeFlows
