@@ -17,6 +17,8 @@ from .magnetic_motor import MagneticCircuit as MagneticCircuit
 from .sensors import LVDT as LVDT
 from .sensors import LVDTSensor as LVDTSensor
 from .spool import Spool as Spool
+from .spool_loop import DrehsvController as DrehsvController
+from .spool_loop import DrehsvLVDT as DrehsvLVDT
 from .spool_loop import SpoolPositionLoop as SpoolPositionLoop
 from .spool_ports import EdgeFlows as EdgeFlows
 from .spool_ports import SpoolPorts as SpoolPorts

@@ -19,7 +19,7 @@ AMESim magnet element has (it is why Table 1 gives the magnet area ``A_p``)::
 ``K_m = 4 (l / l_g)^2 R_0 phi_g^2``, ``phi_g = E_0 / (2 (R_m + R_0))``.
 
 Coils: one per torque motor, each its own resistance, inductance and turns (arrays of shape
-``(n_coils,)``). A voltage amplifier drives coil ``k`` (Merritt's coil equation, seed 000
+``(4,)``, named ``coils.R[2]``). A voltage amplifier drives coil ``k`` (Merritt's coil equation, seed 000
 eq. 1)::
 
     L_k di_k/dt = c_k (u_k - K_b,k omega_k) - R_k i_k
@@ -103,13 +103,13 @@ class MagneticCircuit(Section):
 
 
 class Coils(Section):
-    """Per-coil electrics of the torque motors: each leaf has one entry per coil."""
+    """Per-coil electrics of the four torque motors: each leaf has one entry per coil."""
 
-    turns: jnp.ndarray = parameter("1", (1.0, 1e5), "turns N of each coil (Table 1)")
-    R: jnp.ndarray = parameter("ohm", (0.1, 1e5), "internal resistance of each coil (Table 1)")
-    L: jnp.ndarray = parameter("H", (1e-5, 100.0), "inductance of each coil")
-    connected: jnp.ndarray = parameter("1", (0.0, 1.0), "connection of each coil: 1 connected, 0 disconnected (open circuit)")
-    i_max: jnp.ndarray = parameter("A", (1e-5, 10.0), "current limit of each coil's amplifier")
+    turns: jnp.ndarray = parameter("1", (1.0, 1e5), "turns N of each coil (Table 1)", shape=(4,))
+    R: jnp.ndarray = parameter("ohm", (0.1, 1e5), "internal resistance of each coil (Table 1)", shape=(4,))
+    L: jnp.ndarray = parameter("H", (1e-5, 100.0), "inductance of each coil", shape=(4,))
+    connected: jnp.ndarray = parameter("1", (0.0, 1.0), "connection of each coil: 1 connected, 0 disconnected (open circuit)", shape=(4,))
+    i_max: jnp.ndarray = parameter("A", (1e-5, 10.0), "current limit of each coil's amplifier", shape=(4,))
 
     def inductance_from_circuit(self, circuit: MagneticCircuit):
         """Inductance N^2 / (2 R_0) of each coil on the gap-dominated control-flux path [H]
