@@ -33,8 +33,9 @@ class DrehsvStatic(NamedTuple):
     pilot_leakage: float
     power_leakage: float
     null_bias: float  # command [A] where the blocked-port load pressure is zero
-    flow: object  # StaticCurve on the no-load bench
-    pressure: object  # StaticCurve on the blocked-port bench
+    flow: object  # StaticCurve on the no-load bench, +-rated
+    pressure: object  # StaticCurve on the blocked-port bench, near the null
+    leakage: object  # StaticCurve on the blocked-port bench, +-rated (None unless asked for)
 
 
 def _line_slope(x, y, mask):
@@ -43,13 +44,15 @@ def _line_slope(x, y, mask):
     return float(np.sum(w * (x - xm) * (y - ym)) / np.sum(w * (x - xm) ** 2))
 
 
-def static_figures(params, *, flow_points: int = 41, pressure_points: int = 41, pressure_span=None) -> DrehsvStatic:
+def static_figures(params, *, flow_points: int = 41, pressure_points: int = 41, pressure_span=None,
+                   leakage_curve: bool = False) -> DrehsvStatic:
     """Static figures of ``params`` (a :class:`~jaxsv.valves.drehsv.DrehsvParams`).
 
     Args:
         flow_points: commands over +-rated for the no-load flow curve.
         pressure_points: commands over ``+-pressure_span`` [A] (default 3 % of rated) for the
             blocked-port curve, centred on the null bias.
+        leakage_curve: also the blocked-port curve over +-rated (``pressure_points`` commands).
     """
     no_load, blocked = FAMILY.bench_systems()
     b = FAMILY.bench
@@ -77,4 +80,5 @@ def static_figures(params, *, flow_points: int = 41, pressure_points: int = 41, 
         null_bias=bias,
         flow=flow,
         pressure=pres,
+        leakage=steady_states(blocked, params, jnp.linspace(-i_r, i_r, pressure_points), start=bias) if leakage_curve else None,
     )
