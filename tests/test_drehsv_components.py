@@ -143,18 +143,21 @@ def test_coil_combinations(p):
 
 
 def test_faults_batch_and_gradient(p):
-    """A vmapped batch of magnitudes and a finite gradient of the right-hand side."""
+    """A vmapped batch of magnitudes, and a finite, non-zero gradient of the right-hand side
+    with respect to every continuous fault's magnitude (all at once, at half magnitude)."""
     sysm = FAMILY.bench_systems()[0]
-    x0 = sysm.initial_state(p) * 1.0
+    x0 = sysm.initial_state(p)
     x0 = x0.at[sysm.state_names.index("x_v")].set(1e-4)
     u = {"current": jnp.asarray(1e-3), "load_pressure": jnp.asarray(0.0)}
+    names = sorted(CONTINUOUS)
 
-    def g(m, name):
-        q = apply_fault(p, name, m)
+    def g(ms):
+        q = p
+        for name, m in zip(names, ms):
+            q = apply_fault(q, name, m)
         return jnp.sum((sysm.rhs(0.0, x0, u, q) / sysm.state_scales(p)) ** 2)
 
-    for name, m in CONTINUOUS.items():
-        d = jax.grad(g)(jnp.asarray(0.5 * m), name)
-        assert np.isfinite(float(d)) and float(d) != 0.0, name
+    d = np.asarray(jax.jit(jax.grad(g))(0.5 * jnp.array([CONTINUOUS[n] for n in names])))
+    assert np.all(np.isfinite(d)) and np.all(d != 0.0), dict(zip(names, d))
     batch = jax.vmap(lambda m: apply_fault(p, "edge_wear_1", m))(jnp.array([0.0, 12e-6, 22e-6]))
     np.testing.assert_allclose(np.asarray(batch.ports_1.lap_PA), [-8e-6, -20e-6, -30e-6], rtol=1e-12)
