@@ -92,6 +92,10 @@ def main():
         f"| {n} | {TABLE5[n][0]} | {float(peak[k]) * 1e3:.3f} ({_pct(float(peak[k]) * 1e3, TABLE5[n][0])}) | "
         f"{TABLE5[n][1]} | {float(t_peak[k]):.4f} ({_pct(float(t_peak[k]), TABLE5[n][1])}) | "
         f"{DELAY[n]} | {float(delay[k]):.4f} |" for k, n in enumerate(COILS))
+    checks = [(f"{n} coil(s) {kind}", ours, paper) for n in COILS
+              for kind, ours, paper in (("-3 dB", bw[n][0], TABLE4[n][0]), ("-90 deg", bw[n][1], TABLE4[n][1]))]
+    within = ", ".join(f"{k} ({_pct(o, pp)})" for k, o, pp in checks if abs(o - pp) <= 0.1 * pp) or "none"
+    outside = ", ".join(f"{k} ({_pct(o, pp)})" for k, o, pp in checks if abs(o - pp) > 0.1 * pp) or "none"
     tg = "\n".join(f"| {n} | {100 * c:.0f} % | {w * 1e6:.0f} um | {float(a) * 1e3:.3f} | {float(t):.3f} | {bool(o)} |"
                    for (n, c, w), a, t, o in zip(grid, gpeak, gt, gok))
     write_note(out / "seed002_coils.md", "Seed 002 Tables 4-5: working coils", f"""
@@ -120,16 +124,16 @@ the paper's "delay time", which it does not define).
 |---|---|---|---|---|---|---|
 {t5}
 
-**Verdict.** With 4 and 2 coils both bandwidths are within 10 % of the paper's simulation. With
-one coil the amplitude bandwidth is {_pct(bw[1][0], TABLE4[1][0])} and the phase bandwidth
-{_pct(bw[1][1], TABLE4[1][1])} off: our one-coil loop keeps more phase margin than the paper's. The Table 5
-peak times are within 10 % for every coil count, and the peaks for 4 and 2 coils; with one
-coil our peak is {_pct(float(peak[2]) * 1e3, 0.794)} low: the proportional loop's static error
-grows fourfold when one bridge alone holds the flow force (0.8 mm needs ~ 120 N). The paper's
-99.25 % accuracy with one coil would need an integral action, which would in turn remove the
-low-frequency gain loss that gives its one-coil amplitude bandwidth of 5.5 Hz: the two tables
-are not both met by one loop structure here, and we keep the one that meets Table 4 and the
-clogging shift of sec. 4.2. Our step delays follow the paper's trend (longer with fewer coils)
+**Verdict.** Within 10 % of the paper's simulation: {within}; outside: {outside}. With fewer
+coils our bandwidths fall less than the paper's (the loop gain falls as the number of working
+coils, so the -90 deg point falls roughly as its square root): with one coil our loop keeps more
+phase margin than the paper's. The Table 5 peak times are within 10 % for every coil count, and
+the peaks for 4 and 2 coils; with one coil our peak is {_pct(float(peak[2]) * 1e3, 0.794)} low: the
+proportional loop's static error grows fourfold when one bridge alone holds the flow force
+(0.8 mm needs ~ 120 N). The paper's 99.25 % accuracy with one coil would need an integral
+action, which would in turn remove the low-frequency gain loss that gives its one-coil
+amplitude bandwidth of 5.5 Hz: the two tables are not both met by one loop structure here, and
+we keep the one that meets Table 4 with 4 coils and the clogging shift of sec. 4.2. Our step delays follow the paper's trend (longer with fewer coils)
 but are shorter: the paper's "delay time of the first stage" is undefined and probably
 measured differently.
 

@@ -52,6 +52,8 @@ SPECS = {
                 ("edge_clog", "coil_cut_1"), 0.05),
     "two_stage": Spec(lambda: jaxsv.load_params("moog31"), ("feedback_spring.Kf", "armature.Ka"), "feedback_spring.Kf",
                       "nozzle_clog_left", 0.2, ("nozzle_clog_left", "feedback_spring_deformed"), 0.004, heavy=False),
+    "drehsv": Spec(lambda: jaxsv.load_params("drehsv"), ("magnet.arm", "loop.Kp"), "loop.Kp", "edge_wear_1", 12e-6,
+                   ("edge_wear_1", "nozzle_clog_left_1"), 0.01, heavy=False),
 }
 
 FAMILIES = sorted(jaxsv.families())

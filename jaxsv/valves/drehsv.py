@@ -39,6 +39,8 @@ import jax.numpy as jnp
 from ..components import (
     Coils,
     DoubleSystemSpool,
+    DrehsvController,
+    DrehsvLVDT,
     FlapperNozzle,
     MagneticCircuit,
     SpoolPorts,
@@ -47,11 +49,11 @@ from ..components import (
     Supply,
 )
 from ..fluids import Fluid
-from ..parts import AbstractValve, Circuit
+from ..parts import AbstractController, AbstractSensor, AbstractValve, Circuit
 from ..physics import chamber_pressure_rate
 from ..system import State
 
-__all__ = ["DrehsvParams", "DrehsvValve", "CHANNEL_SYSTEM", "N_CHANNELS", "N_SYSTEMS", "stacked"]
+__all__ = ["DrehsvParams", "DrehsvValve", "DrehsvServoValve", "CHANNEL_SYSTEM", "N_CHANNELS", "N_SYSTEMS", "stacked"]
 
 N_CHANNELS = 4
 N_SYSTEMS = 2
@@ -132,7 +134,6 @@ class DrehsvValve(AbstractValve):
         **{f"i_{k + 1}": "A" for k in range(N_CHANNELS)},
         **{f"x_f_{k + 1}": "m" for k in range(N_CHANNELS)},
         **{f"{q}_{n + 1}": "m^3/s" for q in ("Q_pilot", "Q_power", "Q_supply") for n in range(N_SYSTEMS)},
-        "Q_supply": "m^3/s",
     }
 
     def _pilot_pressures(self, circuits):
@@ -203,9 +204,58 @@ class DrehsvValve(AbstractValve):
             flows[a], flows[b] = edges.Q_A[n], -edges.Q_B[n]
         Q_pilot = _system_sum(pf.Q_in1 + pf.Q_in2)
         Q_sys = Q_pilot + edges.Q_supply
-        out = {"x_v": x_v, "Q_supply": jnp.sum(Q_sys)}
+        out = {"x_v": x_v}
         for k in range(N_CHANNELS):
             out[f"i_{k + 1}"], out[f"x_f_{k + 1}"] = s["i"][k], x_f[k]
         for n in range(N_SYSTEMS):
             out[f"Q_pilot_{n + 1}"], out[f"Q_power_{n + 1}"], out[f"Q_supply_{n + 1}"] = Q_pilot[n], edges.Q_supply[n], Q_sys[n]
         return ds, flows, out
+
+
+class DrehsvServoValve(AbstractValve):
+    """The DREHSV with its on-board electronics as one part: the valve, the four-channel LVDT
+    and the spool controller (sec. 2: the LVDT signals go back to the torque motors), driven by
+    the one bench command ``current`` [A] that sets the spool reference of all four channels.
+    This is the unit on the paper's test bench; every load attaches to it as to any valve."""
+
+    valve: DrehsvValve = DrehsvValve()
+    sensor: AbstractSensor = DrehsvLVDT()
+    controller: AbstractController = DrehsvController()
+
+    params_type = DrehsvParams
+    circuits = DrehsvValve.circuits
+    ports = DrehsvValve.ports
+    port_pairs = DrehsvValve.port_pairs
+    free_integrators = ()  # the loop holds the spool
+
+    @property
+    def states(self):
+        return {**self.valve.states, **self.sensor.states, **self.controller.states}
+
+    @property
+    def drive_units(self):
+        return dict(self.controller.input_units)
+
+    @property
+    def output_units(self):
+        return {**self.valve.output_units, **self.sensor.output_units, **self.controller.output_units}
+
+    def _electronics(self, params, env, method):
+        out = dict(env)
+        for part in (self.sensor, self.controller):
+            out.update(getattr(part, method)(params, out))
+        return out
+
+    def scales(self, params, circuits):
+        own = self.valve.scales(params, circuits)
+        return {**own, **self._electronics(params, own, "scales")}
+
+    def rest(self, params, circuits):
+        own = self.valve.rest(params, circuits)
+        return {**own, **self._electronics(params, own, "rest")}
+
+    def derivatives(self, s, drive, pressures, params, circuits):
+        ds_s, signals = self.sensor.derivatives(s, {n: s[n] for n in self.sensor.measures}, params)
+        ds_c, coils = self.controller.derivatives(s, drive, {k: signals[k] for k in self.controller.measurement_units}, params)
+        ds, flows, out = self.valve.derivatives(s, coils, pressures, params, circuits)
+        return {**ds, **ds_s, **ds_c}, flows, {**out, **signals, **coils}

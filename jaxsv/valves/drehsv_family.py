@@ -1,41 +1,40 @@
-"""The DREHSV family record (seed 002): parameters, valve, faults, bench with its spool loop."""
+"""The DREHSV family record (seed 002): parameters, valve, faults, bench.
+
+Drives: ``"command"`` (default, the bench unit): :class:`~jaxsv.valves.drehsv.DrehsvServoValve`,
+the valve with its four-channel LVDT and spool controller, driven by one command ``current``
+[A]; ``"voltage"``: the bare :class:`~jaxsv.valves.drehsv.DrehsvValve` with its four coil
+voltages ``voltage_1`` ... ``voltage_4`` [V] (no loop: its spool is a free integrator).
+"""
 
 from __future__ import annotations
 
-from ..components import DrehsvController, DrehsvLVDT
 from ..family import Bench, Family, register_family
-from .drehsv import N_CHANNELS, DrehsvParams, DrehsvValve
+from .drehsv import DrehsvParams, DrehsvServoValve, DrehsvValve
 from .drehsv_faults import FAULTS
 
 
+def _valve(drive: str):
+    return DrehsvServoValve() if drive == "command" else DrehsvValve()
+
+
 def closed_loop(load=None):
-    """The valve in its spool-position loop (four-channel LVDT and controller) on ``load``
-    (default: both systems' ports at no load, :class:`jaxsv.PressureLoad`); input ``current``,
-    the bench command [A]."""
-    from ..systems import ClosedLoop, PressureLoad
+    """The valve with its electronics on ``load`` (default: both systems' ports at no load,
+    :class:`jaxsv.PressureLoad`); input ``current``, the bench command [A]."""
+    from ..systems import OpenLoop, PressureLoad
 
-    valve = DrehsvValve()
-    load = PressureLoad(valve.port_pairs) if load is None else load
-    return ClosedLoop(valve, load, DrehsvLVDT(), DrehsvController())
-
-
-def _bench_systems():
-    from ..systems import BlockedPorts
-
-    valve = DrehsvValve()
-    return closed_loop(), closed_loop(BlockedPorts(tuple(valve.ports), volume="ports_1.V_port"))
+    valve = DrehsvServoValve()
+    return OpenLoop(valve, PressureLoad(valve.port_pairs) if load is None else load)
 
 
 FAMILY = register_family(Family(
     name="drehsv",
     params_type=DrehsvParams,
-    make_valve=lambda drive: DrehsvValve(),
-    drives=("voltage",),
+    make_valve=_valve,
+    drives=("command", "voltage"),
     faults=FAULTS,
     bench=Bench(
-        drive="voltage",
-        # the bench command reaches the four coils through the spool loop (make_bench_systems)
-        channels=tuple((f"voltage_{k + 1}", 1.0) for k in range(N_CHANNELS)),
+        drive="command",
+        channels=(("current", 1.0),),  # the command sets the reference of the four coils' loops
         rated="loop.i_rated",
         power_circuit="sys1",
         spool_position="x_v",
@@ -46,9 +45,9 @@ FAMILY = register_family(Family(
         power_leakage="Q_power_1",
         command="current",
         port_volume="ports_1.V_port",
+        coulomb_friction=("spool.F_coulomb", "spool.F_stiction"),
     ),
     default_params="drehsv",
     make_closed_loop=closed_loop,
-    make_bench_systems=_bench_systems,
     description="double-redundancy EHSV: four torque motors, two hydraulic systems, electrical spool loop (seed 002)",
 ))

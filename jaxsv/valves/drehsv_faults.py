@@ -38,7 +38,7 @@ def _channels_of(system: int) -> tuple[int, ...]:
 def _faults():
     out = [
         transform_fault(f"coil_cut_{k}", f"coil {k} disconnected (open circuit at 1): its torque motor gives no torque",
-                        "1", (0.0, 1.0), {f"coils.connected[{k - 1}]": _disconnect})
+                        "1", (0.0, 1.0), {f"coils.connected[{k - 1}]": _disconnect}, discrete=True)
         for k in range(1, N_CHANNELS + 1)
     ]
     for s in range(1, N_SYSTEMS + 1):
