@@ -2,8 +2,8 @@
 pressure gain, leakage, flow gain, the nozzle-clog and edge-wear trends of sec. 4.2-4.3, the
 small-signal bandwidth with 4 coils and its fall with fewer, and the Table 5 sine.
 
-Steady states are solved once per module: one vmapped batch of operating points per bench
-(blocked ports, no-load ports) over faults and commands.
+Steady states are solved once per module by the static analysis (blocked ports, no-load ports),
+whose compiled continuation the conformance suite shares.
 """
 
 import jax
@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from jaxsv import parameters as P
-from jaxsv.analysis import OperatingPoint, linearize, operating_point, servo_metrics
+from jaxsv.analysis import OperatingPoint, linearize, servo_metrics
+from jaxsv.analysis import static as st
 from jaxsv.faults import apply_fault
 from jaxsv.params import load_params
 from jaxsv.valves import drehsv_dynamics as D
@@ -28,50 +29,39 @@ def p():
     return load_params("drehsv")
 
 
-def _steady(system, variants, commands, names):
-    """Outputs ``names`` [variant, command] at the steady states, one vmapped batch."""
-    stack = jax.tree.map(lambda *x: jnp.stack(x), *[v for v in variants for _ in commands])
-    cmds = jnp.array([c for _ in variants for c in commands])
-
-    def one(q, c):
-        op = operating_point(system, q, {"current": c}, throw=False)
-        out = system.outputs(0.0, op.x, op.u, q)
-        return op.ok, op.x, {n: out[n] for n in names}
-
-    ok, x, out = jax.jit(jax.vmap(one))(stack, cmds)
-    shape = (len(variants), len(commands))
-    return np.asarray(ok).reshape(shape), np.asarray(x).reshape(shape + (-1,)), {
-        n: np.asarray(v).reshape(shape) for n, v in out.items()}
+def _curves(curve, system, variants, commands, names):
+    """Outputs ``names`` [variant, command] of steady states by the static analysis (one
+    compiled continuation, shared with the conformance suite's static curves)."""
+    cs = [curve(system, q, jnp.asarray(commands)) for q in variants]
+    assert all(bool(jnp.all(c.ok)) for c in cs)
+    return {n: np.stack([np.asarray(c[n]) for c in cs]) for n in names}, cs
 
 
 @pytest.fixture(scope="module")
 def blocked(p):
     """Blocked ports: healthy, edges of system 1 worn 12 and 22 um; commands -d, 0, +d."""
     variants = [p, apply_fault(p, "edge_wear_1", 12e-6), apply_fault(p, "edge_wear_1", 22e-6)]
-    ok, _, out = _steady(FAMILY.bench_systems()[1], variants, (-D_BLOCKED, 0.0, D_BLOCKED),
-                         ("P_L_A1B1", "Q_pilot_1", "Q_power_1"))
-    assert ok.all()
-    return out
+    return _curves(st.pressure_curve, FAMILY.bench_systems()[1], variants, (-D_BLOCKED, 0.0, D_BLOCKED),
+                   ("P_L", "Q_pilot", "Q_spool_supply"))[0]
 
 
 @pytest.fixture(scope="module")
 def no_load(p):
     """No-load ports: healthy, left nozzle of system 1 clogged 10 and 20 %, edges worn 22 um;
-    commands 0, +d, half the rated command (Newton from rest converges there)."""
+    commands 0, +d, half the rated command."""
     variants = [p, apply_fault(p, "nozzle_clog_left_1", 0.1), apply_fault(p, "nozzle_clog_left_1", 0.2),
                 apply_fault(p, "edge_wear_1", 22e-6)]
-    i_r = float(p.loop.i_rated)
-    ok, x, out = _steady(FAMILY.bench_systems()[0], variants, (0.0, D_FLOW, 0.5 * i_r), ("Q_L_A1B1",))
-    assert ok.all()
-    return out["Q_L_A1B1"], x, 0.5 * i_r
+    i_half = 0.5 * float(p.loop.i_rated)
+    out, cs = _curves(st.flow_curve, FAMILY.bench_systems()[0], variants, (0.0, D_FLOW, i_half), ("Q_L",))
+    return out["Q_L"], np.asarray(cs[0].states), i_half
 
 
 def test_pressure_gain_and_null_leakage(blocked):
-    P_L = blocked["P_L_A1B1"]
+    P_L = blocked["P_L"]
     gain = (P_L[:, 2] - P_L[:, 0]) / (2 * D_BLOCKED) / (BAR / MA)
     # near-null slope of the healthy valve; the paper's 1659 (simulation) / 1553 (test) bar/mA
     assert 1553 * 0.9 < gain[0] < 1659 * 1.1
-    power, pilot = blocked["Q_power_1"][:, 1] / L_MIN, blocked["Q_pilot_1"][:, 1] / L_MIN
+    power, pilot = blocked["Q_spool_supply"][:, 1] / L_MIN, blocked["Q_pilot"][:, 1] / L_MIN
     assert power[0] == pytest.approx(0.935, rel=0.10) or 0.935 <= power[0] <= 0.969
     assert pilot[0] == pytest.approx(0.592, rel=0.10)
     # sec. 4.3: worn edges lower the pressure gain near the null, raise the null leakage
@@ -103,12 +93,12 @@ def test_small_signal_bandwidth(p, no_load):
     _, x, _ = no_load
     loop = FAMILY.bench_systems()[0]
     q = P.replace(P.replace(p, "spool.F_coulomb", 0.0), "spool.F_stiction", 0.0)
-    op = OperatingPoint(jnp.asarray(x[0, 0]), {"current": jnp.asarray(0.0), "load_pressure": jnp.asarray(0.0)},
+    op = OperatingPoint(jnp.asarray(x[0]), {"current": jnp.asarray(0.0), "load_pressure": jnp.asarray(0.0)},
                         jnp.zeros(()), jnp.asarray(True), jnp.zeros((), jnp.int32), loop.state_names)
     bw = []
     for c in ([1, 1, 1, 1], [1, 1, 0, 0], [1, 0, 0, 0]):
-        m = servo_metrics(linearize(loop, D.with_coils(q, jnp.array(c, float)), op, inputs=["current"], outputs=["x_v"]),
-                          freq_Hz=jnp.logspace(0, 3, 300))
+        ss = linearize(loop, D.with_coils(q, jnp.array(c, float)), op, inputs=["current"], outputs=["x_v", "Q_L"])
+        m = servo_metrics(ss.siso("current", "x_v"), freq_Hz=jnp.logspace(0, 3, 300))
         bw.append((float(m.bandwidth_3dB_Hz), float(m.bandwidth_90deg_Hz)))
     assert bw[0][0] == pytest.approx(39.835, rel=0.10) and bw[0][1] == pytest.approx(31.386, rel=0.10)
     assert bw[0][0] > bw[1][0] > bw[2][0] and bw[0][1] > bw[1][1] > bw[2][1]

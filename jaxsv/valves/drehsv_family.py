@@ -1,8 +1,8 @@
 """The DREHSV family record (seed 002): parameters, valve, faults, bench.
 
-Drives: ``"command"`` (default, the bench unit): :class:`~jaxsv.valves.drehsv.DrehsvServoValve`,
-the valve with its four-channel LVDT and spool controller, driven by one command ``current``
-[A]; ``"voltage"``: the bare :class:`~jaxsv.valves.drehsv.DrehsvValve` with its four coil
+Drives: ``"current"`` (default, the bench unit): :class:`~jaxsv.valves.drehsv.DrehsvServoValve`,
+the valve with its four-channel LVDT and spool controller, driven by one current command
+``current`` [A] (the mA input of the valve's electronics); ``"voltage"``: the bare :class:`~jaxsv.valves.drehsv.DrehsvValve` with its four coil
 voltages ``voltage_1`` ... ``voltage_4`` [V] (no loop: its spool is a free integrator).
 """
 
@@ -14,7 +14,7 @@ from .drehsv_faults import FAULTS
 
 
 def _valve(drive: str):
-    return DrehsvServoValve() if drive == "command" else DrehsvValve()
+    return DrehsvServoValve() if drive == "current" else DrehsvValve()
 
 
 def closed_loop(load=None):
@@ -30,10 +30,10 @@ FAMILY = register_family(Family(
     name="drehsv",
     params_type=DrehsvParams,
     make_valve=_valve,
-    drives=("command", "voltage"),
+    drives=("current", "voltage"),
     faults=FAULTS,
     bench=Bench(
-        drive="command",
+        drive="current",
         channels=(("current", 1.0),),  # the command sets the reference of the four coils' loops
         rated="loop.i_rated",
         power_circuit="sys1",
