@@ -33,7 +33,8 @@ from jaxsv.faults import get_fault, list_faults
 
 from .diagnosis import Nuisance
 
-__all__ = ["Detectability", "detectability", "DetectabilityMap", "detectability_map", "TestDesign", "design_test"]
+__all__ = ["Detectability", "detectability", "DetectabilityMap", "detectability_map", "TestDesign", "design_test",
+           "TestSeparation", "separating_test", "command_variants", "log_sensitivities"]
 
 Z_POWER = {0.5: 0.0, 0.8: 0.8416, 0.9: 1.2816, 0.95: 1.6449, 0.99: 2.3263}
 
@@ -211,3 +212,79 @@ def design_test(params, fault: str, candidates: Mapping[str, Sequence], *, nuisa
         se[label] = float(_analyse(J, 1, n)[0][0])
     order = sorted(se, key=se.get)
     return TestDesign(get_fault(params, fault).name, get_fault(params, fault).unit, tuple(order), np.array([se[k] for k in order]))
+
+
+def log_sensitivities(params, experiments: Sequence, names: Sequence[str]) -> np.ndarray:
+    """``d r / d ln theta`` of the noise-scaled residuals of ``experiments`` with respect to the
+    parameters ``names`` at ``params`` (columns in the order of ``names``)."""
+    values = jnp.asarray([P.get(params, n) for n in names], dtype=float)
+    return np.asarray(_jacobian(_Sensitivity(tuple(experiments), (), tuple(names), values), params))
+
+
+def _scaled_signal(sig, factor):
+    """``sig`` with its amplitude times ``factor`` (sampled values, or a step's amplitude); ``None``
+    for a signal of another kind."""
+    for field in ("values", "amplitude"):
+        if hasattr(sig, field):
+            return eqx.tree_at(lambda s: getattr(s, field), sig, getattr(sig, field) * factor)
+    return None
+
+
+def command_variants(experiments: Sequence, factors: Mapping[str, float] | None = None) -> dict:
+    """Candidate tests made from the time-domain ``experiments`` themselves: the same test with
+    its command scaled (default: reversed, half and double amplitude). Label -> experiments
+    (only their inputs, sample points and noise levels matter to the Fisher information)."""
+    factors = factors or {"the same test with the command reversed": -1.0, "the same test at half the command": 0.5,
+                          "the same test at double the command": 2.0}
+    out = {"this test": list(experiments)}
+    for label, k in factors.items():
+        exps = []
+        for e in experiments:
+            ins = {c: _scaled_signal(s, k) for c, s in getattr(e, "inputs", {}).items()}
+            if not ins or any(v is None for v in ins.values()):
+                break
+            exps.append(eqx.tree_at(lambda x: x.inputs, e, ins))
+        else:
+            out[label] = exps
+    return out
+
+
+class TestSeparation(NamedTuple):
+    """Candidate tests ranked by how well they tell ``faults`` apart: the smallest pairwise
+    isolability (``1 - |cos|`` of the projected sensitivity directions; 0: alike) per label."""
+
+    faults: tuple
+    labels: tuple  # best first
+    isolability: np.ndarray  # same order
+
+    @property
+    def best(self) -> str:
+        return self.labels[0]
+
+    def text(self) -> str:
+        rows = [f"to separate {' / '.join(self.faults)}: " + "; ".join(
+            f"{lab} (isolability {x:.3g})" for lab, x in zip(self.labels, self.isolability))]
+        if self.best == "this test":
+            rows.append("  none of the candidate tests separates them better than this one")
+        else:
+            rows.append(f"  run {self.best}")
+        return "\n".join(rows)
+
+    def to_dict(self) -> dict:
+        return {"faults": list(self.faults), "best": self.best,
+                "isolability": {lab: float(x) for lab, x in zip(self.labels, self.isolability)}}
+
+
+def separating_test(params, faults: Sequence[str], experiments: Sequence, *, candidates: Mapping[str, Sequence] | None = None,
+                    nuisance=None) -> TestSeparation:
+    """Among ``candidates`` (label -> experiments; default :func:`command_variants` of
+    ``experiments``), the test whose sensitivities best tell ``faults`` apart at the healthy
+    ``params`` (normal variation projected out): the largest smallest pairwise isolability."""
+    candidates = command_variants(experiments) if candidates is None else candidates
+    worst = {}
+    for label, exps in candidates.items():
+        names, model, n = _setup(params, exps, faults, nuisance)
+        iso = _analyse(np.asarray(_jacobian(model, params)), len(names), n)[1]
+        worst[label] = float(min(iso[i, j] for i in range(len(names)) for j in range(i))) if len(names) > 1 else 1.0
+    order = sorted(worst, key=lambda k: -worst[k])
+    return TestSeparation(tuple(get_fault(params, f).name for f in faults), tuple(order), np.array([worst[k] for k in order]))

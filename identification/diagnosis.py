@@ -33,6 +33,29 @@ Statistics (noise levels known, as the experiments state them):
 A fault is *detected* when its hypothesis ranks above "no fault"; the diagnosis never reports a
 fault whose evidence does not beat "no fault" (it says which faults this test cannot see
 below which magnitude, :func:`detectability`).
+
+Physical magnitudes only: a hypothesis whose best magnitude lies outside the fault's physical
+range (below 0 in the extension, or at the end of its range) *does not explain the data*; it
+is reported so, never as an estimate, and ranked by its physically bounded fit (below 0: the
+nested 'no fault' point, magnitude 0).
+
+Model error (every model of a real valve is a little wrong): when the best hypothesis leaves
+``chi2 / dof`` above what the noise allows (above its 99.9 % point, ``dof + 3.09 sqrt(2 dof)``),
+the diagnosis says so, treats ``s2 = chi2 / dof`` as the model-error floor, and uses the
+*scaled covariance* (quasi-likelihood): standard errors times ``sqrt(s2)``, and the data's chi2
+divided by ``s2`` in the BIC / AIC and the posterior, so that a fault is reported only on
+evidence beyond the floor.
+
+Baseline-relative diagnosis (``baseline=``, :func:`calibrate_baseline`,
+:func:`baseline_from_fit`): the as-built valve is first calibrated on a healthy record of the
+same test (the parameters chosen by identifiability, or given); its calibrated parameters,
+with their covariance, enter every hypothesis as a correlated Gaussian nuisance block
+(``theta = theta_b + L z_b``, ``L L^T`` the covariance), so the baseline's own uncertainty is
+carried into each fault's interval. When the healthy record itself misfits after calibration,
+its residual is the *discrepancy model*: the faulted record's residuals are taken relative to
+it, ``(r_f - c r_h) / sqrt(1 + c^2)`` (``c`` the ratio of the two records' noise levels), the
+additive model error measured on the same test removed; otherwise (or for a baseline from a
+fitted parameter file) the baseline's ``chi2 / dof`` is a floor under ``s2``.
 """
 
 from __future__ import annotations
@@ -41,8 +64,10 @@ import dataclasses
 import itertools
 import json
 import math
+import sys
 import time
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -52,9 +77,10 @@ from jaxsv import parameters as P
 from jaxsv.faults import fmea_prior, get_fault, list_faults
 
 from .experiments import with_adjoint
-from .fit import CONVERGED, FitError, Minimised, _residuals_and_jacobian, minimise
+from .fit import CONVERGED, FitError, Minimised, _residuals_and_jacobian, evaluation_error, minimise
 
-__all__ = ["Nuisance", "FaultEstimate", "Hypothesis", "Diagnosis", "diagnose", "estimate_fault", "DEFAULT_RATE_PER_FH"]
+__all__ = ["Nuisance", "FaultEstimate", "Hypothesis", "Diagnosis", "Baseline", "diagnose", "estimate_fault", "calibrate_baseline",
+           "baseline_from_fit", "misfits", "DEFAULT_RATE_PER_FH"]
 
 DEFAULT_RATE_PER_FH = 1e-7
 """Prior rate per flight hour of a fault without FMEA data (``priors="fmea"``)."""
@@ -75,6 +101,15 @@ _FTOL = 1e-8
 BIC differences of order 1 that rank hypotheses)."""
 
 _NO_WORSE_TOL = 0.01  # chi2 units: a fault hypothesis may end this much above 'no fault' before it falls back
+
+_MISFIT_Z = 3.09  # chi2 above dof + this many sqrt(2 dof) (its 99.9 % point): the model misfits
+_GROUP_LOG_RATIO = math.log(20.0)  # hypotheses within a posterior factor 20 of the best form its ambiguity group
+
+
+def misfits(chi2: float, dof: int) -> bool:
+    """Whether ``chi2`` over ``dof`` degrees of freedom is more than noise explains (above the
+    99.9 % point of its distribution, normal approximation)."""
+    return bool(dof > 0 and chi2 > dof + _MISFIT_Z * math.sqrt(2.0 * dof))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,9 +143,33 @@ class Nuisance:
         return np.array(lo), np.array(hi)
 
 
+class _Relative(eqx.Module):
+    """The discrepancy model: ``experiment``'s residuals relative to the healthy record's at the
+    calibrated valve, ``(r - offset) * gain`` with ``offset = c r_h``, ``gain = 1 / sqrt(1 + c^2)``."""
+
+    experiment: object
+    offset: jnp.ndarray
+    gain: jnp.ndarray
+
+    def residuals(self, params):
+        return (self.experiment.residuals(params) - self.offset) * self.gain
+
+    @property
+    def size(self) -> int:
+        return self.experiment.size
+
+    @property
+    def name(self) -> str:
+        return getattr(self.experiment, "name", type(self.experiment).__name__)
+
+    def failure(self, params):
+        return self.experiment.failure(params) if hasattr(self.experiment, "failure") else None
+
+
 class _Hypotheses(eqx.Module):
     """Residuals of hypothesis ``idx`` (indices of its faults; empty for 'no fault') at ``z`` =
-    [fault coordinates..., nuisance coordinates...]: data residuals, then the nuisance prior."""
+    [fault coordinates..., nuisance coordinates..., calibrated-baseline coordinates...]: data
+    residuals, then the priors of the nuisance and baseline coordinates."""
 
     params: object
     experiments: tuple
@@ -123,6 +182,9 @@ class _Hypotheses(eqx.Module):
     sigma: jnp.ndarray
     nuisance_lower: jnp.ndarray
     nuisance_upper: jnp.ndarray
+    calibrated: tuple = eqx.field(static=True, default=())
+    calibrated_value: jnp.ndarray = None
+    calibrated_root: jnp.ndarray = None  # L with L L^T the calibrated values' covariance
 
     def magnitudes(self, z, idx):
         """All candidate faults' magnitudes (zeros but the hypothesis' own)."""
@@ -131,10 +193,14 @@ class _Hypotheses(eqx.Module):
 
     def params_at(self, z, idx):
         p = self.params
+        d = idx.shape[0]
+        if self.calibrated:  # the as-built valve within its calibration's uncertainty, before any fault acts on it
+            theta = self.calibrated_value + self.calibrated_root @ z[d + len(self.nuisance):]
+            for j, name in enumerate(self.calibrated):
+                p = P.replace(p, name, theta[j])
         mags = self.magnitudes(z, idx)
         for k, name in enumerate(self.faults):
             p = get_fault(p, name).apply(p, mags[k])
-        d = idx.shape[0]
         for j, name in enumerate(self.nuisance):
             # centre + sigma z near the envelope, saturating smoothly (tanh) at the search limits:
             # a hard clip would leave the step a zero gradient to come back along
@@ -160,6 +226,12 @@ class FaultEstimate:
     ci95: tuple
     bounds: tuple
     at_bound: bool
+    outside: float | None = None  # the best magnitude when it lies outside the physical range (no estimate then)
+
+    @property
+    def physical(self) -> bool:
+        """Whether the best magnitude lies inside the fault's physical range (an estimate)."""
+        return self.outside is None
 
     @property
     def significance(self) -> float:
@@ -168,9 +240,26 @@ class FaultEstimate:
 
     def text(self) -> str:
         u = "" if self.unit == "1" else f" {self.unit}"
+        if not self.physical:
+            where = "at the end of" if self.bounds[0] <= self.outside <= self.bounds[1] else "outside"
+            return (f"{self.fault}: does not explain the data (best magnitude {self.outside:.4g}{u} {where} its physical range "
+                    f"[{self.bounds[0]:.4g}, {self.bounds[1]:.4g}])")
         if self.at_bound:
             return f"{self.fault} = {self.magnitude:.4g}{u} (at the end of its search range)"
         return f"{self.fault} = {self.magnitude:.4g}{u} +- {self.std_error:.2g} (95 % [{self.ci95[0]:.4g}, {self.ci95[1]:.4g}])"
+
+    def scaled(self, factor: float) -> FaultEstimate:
+        """The estimate with its standard error times ``factor`` (the model-error scaling)."""
+        if not self.physical or self.at_bound or factor == 1.0:
+            return self
+        return _estimate(self.fault, self.unit, self.magnitude, self.std_error * factor, self.bounds)
+
+
+def _estimate(fault, unit, m, se, bounds, at_bound=False, outside=None) -> FaultEstimate:
+    """A magnitude with its 95 % interval ``m +- 1.96 se`` cut to the physical range."""
+    lo, hi = bounds
+    ci = (lo, hi) if at_bound or outside is not None else (max(m - 1.96 * se, lo), min(m + 1.96 * se, hi))
+    return FaultEstimate(fault, unit, m, se, ci, tuple(bounds), bool(at_bound), outside)
 
 
 @dataclasses.dataclass
@@ -191,28 +280,99 @@ class Hypothesis:
     message: str
     params: object = dataclasses.field(repr=False)
 
+    @property
+    def explains(self) -> bool:
+        """Whether every magnitude of the hypothesis is physical ('no fault' always is)."""
+        return all(e.physical for e in self.estimates)
+
     def to_dict(self) -> dict:
         return {"name": self.name, "faults": list(self.faults), "posterior": self.posterior, "bic": self.bic, "aic": self.aic,
                 "chi2": self.chi2, "prior_chi2": self.prior_chi2, "n": self.n, "converged": self.converged, "message": self.message,
+                "explains": self.explains,
                 "estimates": [{"fault": e.fault, "unit": e.unit, "magnitude": e.magnitude,
                                "std_error": None if math.isnan(e.std_error) else e.std_error,
-                               "ci95": list(e.ci95), "at_bound": e.at_bound} for e in self.estimates],
+                               "ci95": list(e.ci95), "at_bound": e.at_bound, "outside_physical_range": e.outside}
+                              for e in self.estimates],
                 "nuisance": self.nuisance}
 
 
 @dataclasses.dataclass
+class Baseline:
+    """The as-built healthy valve a diagnosis is relative to (:func:`calibrate_baseline`,
+    :func:`baseline_from_fit`).
+
+    Attributes:
+        params: the calibrated healthy parameter set (SI).
+        calibrated: names of the calibrated parameters.
+        values, covariance: their values and covariance (SI).
+        chi2, dof: the healthy record's residual after calibration (``None``: unknown).
+        residuals: that record's noise-scaled residuals at ``params``, per experiment (for the
+            discrepancy model; ``None`` for a baseline from a parameter file).
+        experiments: the healthy records (``None`` for a baseline from a parameter file).
+        source: where it came from, for the report.
+        how: why these parameters were calibrated (given, or chosen by identifiability).
+    """
+
+    params: object = dataclasses.field(repr=False)
+    calibrated: tuple
+    values: np.ndarray
+    covariance: np.ndarray
+    chi2: float | None
+    dof: int | None
+    residuals: list | None = dataclasses.field(default=None, repr=False)
+    experiments: tuple | None = dataclasses.field(default=None, repr=False)
+    source: str = "baseline"
+    how: str = "given"
+
+    @property
+    def chi2_dof(self) -> float | None:
+        return None if self.chi2 is None or not self.dof else self.chi2 / self.dof
+
+    @property
+    def misfits(self) -> bool:
+        """Whether the calibrated model leaves more than noise on the healthy record."""
+        return self.chi2 is not None and misfits(self.chi2, self.dof)
+
+    def text(self) -> str:
+        cal = ", ".join(f"{n} = {v:.6g} +- {math.sqrt(max(self.covariance[k, k], 0.0)):.2g}"
+                        for k, (n, v) in enumerate(zip(self.calibrated, self.values))) or "nothing calibrated"
+        fit = "" if self.chi2_dof is None else f"; chi2/dof = {self.chi2_dof:.3g} on it after calibration" + \
+            (" (the model misfits the healthy record: that is the model-error floor)" if self.misfits else " (within the noise)")
+        return f"baseline {self.source}: {cal} ({self.how}){fit}"
+
+    def to_dict(self) -> dict:
+        return {"source": self.source, "how": self.how, "calibrated": list(self.calibrated), "values": [float(v) for v in self.values],
+                "covariance": np.asarray(self.covariance).tolist(), "chi2": self.chi2, "dof": self.dof, "misfits": self.misfits}
+
+
+@dataclasses.dataclass
 class Diagnosis:
-    """Ranked hypotheses (best first) and the conclusion."""
+    """Ranked hypotheses (best first) and the conclusion.
+
+    ``chi2_dof`` is the best hypothesis' data chi2 per degree of freedom; ``scale2`` the
+    model-error factor ``s2`` the statistics use (1: the model explains the data to the noise);
+    ``model_error`` says how model error was treated; ``group`` the ambiguity group of the
+    best hypothesis (those within a posterior factor 20 that explain the data) and
+    ``separating_test`` the candidate test that best tells the group's faults apart."""
 
     hypotheses: list
     criterion: str
     priors: str
     seconds: float
     iterations: int
+    chi2_dof: float = 1.0
+    dof: int = 0
+    scale2: float = 1.0
+    model_error: str = "none: the model explains the data to the noise level"
+    baseline: Baseline | None = None
+    group: list = dataclasses.field(default_factory=list)
+    separating_test: object = None
+    misfit: bool = False  # the model (or the baseline's floor) leaves more than the noise: statistics scaled
 
     @property
     def best(self) -> Hypothesis:
         return self.hypotheses[0]
+
 
     @property
     def fault_found(self) -> bool:
@@ -224,27 +384,52 @@ class Diagnosis:
                 return h
         raise KeyError(f"no hypothesis {name!r}; hypotheses are {[h.name for h in self.hypotheses]}")
 
-    def conclusion(self) -> str:
+    def verdict(self) -> str:
+        """Fault or no fault, beyond the model-error floor."""
         b = self.best
+        beyond = " beyond the model-error floor" if self.misfit else ""
         if not b.faults:
-            return "no fault: the data are explained by normal variation and sensor noise"
-        return "fault: " + "; ".join(e.text() for e in b.estimates)
+            return f"no fault{beyond}: the data are explained by normal variation and sensor noise" + \
+                (" and the model's error" if self.misfit else "")
+        if len(self.group) > 1:
+            return f"fault{beyond}, one of {len(self.group)} that explain the data alike: " + \
+                "; ".join(e.text() for h in self.group for e in h.estimates)
+        return f"fault{beyond}: " + "; ".join(e.text() for e in b.estimates)
+
+    def conclusion(self) -> str:
+        lines = []
+        if self.misfit:
+            lines.append(f"the model does not explain these data to the noise level: chi2/dof = {self.chi2_dof:.3g} "
+                         f"({self.dof} degrees of freedom) for the best hypothesis; model error: {self.model_error}")
+        lines.append(self.verdict())
+        return "\n".join(lines)
 
     def report(self, top: int = 8) -> str:
-        lines = [self.conclusion(), "",
-                 f"{'rank':>4s} {'hypothesis':40s} {'posterior':>9s} {self.criterion.upper():>10s} {'chi2':>10s}  estimate"]
+        lines = [self.conclusion()]
+        if self.baseline is not None:
+            lines.append(self.baseline.text())
+        if self.separating_test is not None:
+            lines.append(self.separating_test.text())
+        lines += ["", f"{'rank':>4s} {'hypothesis':40s} {'posterior':>9s} {self.criterion.upper():>10s} {'chi2':>10s}  estimate"]
         for k, h in enumerate(self.hypotheses[:top]):
             est = "; ".join(e.text() for e in h.estimates) or "-"
-            flag = "" if h.converged else f"  [{h.message}]"
+            flag = "" if h.converged or not h.explains else f"  [{h.message}]"
             lines.append(f"{k + 1:4d} {h.name:40s} {h.posterior:9.3g} {getattr(h, self.criterion):10.2f} {h.chi2:10.2f}  {est}{flag}")
         if len(self.hypotheses) > top:
             lines.append(f"     ... {len(self.hypotheses) - top} more")
-        lines.append(f"({len(self.hypotheses)} hypotheses, priors {self.priors}, {self.iterations} iterations, {self.seconds:.1f} s)")
+        scaled = f"; {self.criterion.upper()} from chi2 / {self.scale2:.3g}" if self.misfit else ""
+        lines.append(f"({len(self.hypotheses)} hypotheses, priors {self.priors}{scaled}, {self.iterations} iterations, "
+                     f"{self.seconds:.1f} s)")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return {"conclusion": self.conclusion(), "fault_found": self.fault_found, "criterion": self.criterion, "priors": self.priors,
-                "seconds": self.seconds, "iterations": self.iterations, "hypotheses": [h.to_dict() for h in self.hypotheses]}
+        return {"conclusion": self.conclusion(), "fault_found": self.fault_found, "misfit": self.misfit, "chi2_dof": self.chi2_dof,
+                "dof": self.dof, "scale2": self.scale2, "model_error": self.model_error, "criterion": self.criterion,
+                "priors": self.priors, "seconds": self.seconds, "iterations": self.iterations,
+                "baseline": None if self.baseline is None else self.baseline.to_dict(),
+                "group": [h.name for h in self.group],
+                "separating_test": None if self.separating_test is None else self.separating_test.to_dict(),
+                "hypotheses": [h.to_dict() for h in self.hypotheses]}
 
     def save_json(self, path, *, overwrite: bool = False):
         from jaxsv.io import check_writable
@@ -256,7 +441,7 @@ class Diagnosis:
 
 def _search_range(params, fault) -> tuple[float, float]:
     """The fault's range, extended below 0 by ``_EXTEND`` of its width where its parameters
-    stay inside their physical ranges there."""
+    stay inside their physical ranges there (so that a best magnitude below 0 shows as such)."""
     lo, hi = fault.bounds
     if lo < 0.0:
         return lo, hi
@@ -273,26 +458,40 @@ def _search_range(params, fault) -> tuple[float, float]:
     return m, hi
 
 
-def _model(params, experiments, faults, nuisance):
+def _root(cov) -> np.ndarray:
+    """``L`` with ``L L^T = cov`` (symmetric square root; directions of zero variance dropped)."""
+    w, V = np.linalg.eigh(0.5 * (cov + cov.T))
+    return V * np.sqrt(np.maximum(w, 0.0))
+
+
+def _model(params, experiments, faults, nuisance, baseline=None, offsets=None):
     """The hypotheses' shared model. Its simulations are differentiated by the tangent-linear
     model (``adjoint="tangent"``), whatever the experiments' own adjoint: the candidates include
     stiff Coulomb friction (slide binding), whose forward-mode derivative by the explicit solver
     grows without bound (:mod:`jaxsv.variational`), and each hypothesis has one direction per
-    magnitude, where the tangent-linear model costs what forward mode does."""
+    magnitude, where the tangent-linear model costs what forward mode does. ``offsets``: per
+    experiment ``(offset, gain)`` of the discrepancy model, or ``None``."""
     experiments = [with_adjoint(e, "tangent") for e in experiments]
+    if offsets is not None:
+        experiments = [_Relative(e, jnp.asarray(o), jnp.asarray(g)) for e, (o, g) in zip(experiments, offsets)]
     nuisance = nuisance or Nuisance({})
     names, centre, sigma = nuisance.arrays(params)
     nlo, nhi = nuisance.limits(params)
     rng = np.array([_search_range(params, get_fault(params, f)) for f in faults]).reshape(-1, 2)
     scale = np.array([get_fault(params, f).bounds[1] - get_fault(params, f).bounds[0] for f in faults])
+    cal = () if baseline is None else tuple(baseline.calibrated)
+    value = None if not cal else jnp.asarray(baseline.values, dtype=float)
+    root = None if not cal else jnp.asarray(_root(np.asarray(baseline.covariance, dtype=float)))
     return _Hypotheses(params, tuple(experiments), tuple(faults), names, jnp.asarray(rng[:, 0]), jnp.asarray(rng[:, 1]),
-                       jnp.asarray(scale), jnp.asarray(centre), jnp.asarray(sigma), jnp.asarray(nlo), jnp.asarray(nhi))
+                       jnp.asarray(scale), jnp.asarray(centre), jnp.asarray(sigma), jnp.asarray(nlo), jnp.asarray(nhi),
+                       cal, value, root)
 
 
 def _nuisance_start(model, params):
-    """Nuisance coordinates of the nominal parameters (the start of every hypothesis)."""
-    return np.array([(float(np.asarray(P.get(params, n))) - float(c)) / float(s)
-                     for n, c, s in zip(model.nuisance, np.asarray(model.centre), np.asarray(model.sigma))])
+    """Nuisance (and baseline) coordinates of the nominal parameters (the start of every hypothesis)."""
+    z = [(float(np.asarray(P.get(params, n))) - float(c)) / float(s)
+         for n, c, s in zip(model.nuisance, np.asarray(model.centre), np.asarray(model.sigma))]
+    return np.array(z + [0.0] * len(model.calibrated))
 
 
 def _solve(model, idx, starts, z_nuis, *, max_iterations, progress):
@@ -312,8 +511,8 @@ def _solve(model, idx, starts, z_nuis, *, max_iterations, progress):
     aux = jnp.asarray(idx[np.array(rows)].reshape(len(rows), d), dtype=jnp.int32)
     R, J = (np.asarray(a) for a in _residuals_and_jacobian(model, Z, aux))
     if d == 0 and not np.all(np.isfinite(R)):
-        raise FitError("the residuals of the healthy valve cannot be evaluated at the nominal parameters; check the data's "
-                       "units, the inputs and the nominal parameter set")
+        raise FitError(evaluation_error(model.experiments, model.params_at(jnp.asarray(Z[0]), jnp.asarray(idx[0])),
+                                        "the healthy valve's parameters (no fault)"))
     if Z.shape[1] == 0:  # 'no fault' without nuisance: nothing to fit
         b = Minimised(np.asarray(Z), R, J, 0.5 * np.sum(R**2, axis=1), np.ones(1, bool), [CONVERGED[0]], 0, [])
     else:
@@ -337,21 +536,25 @@ def _hypothesis(model, b, k, idx, n_data, params, names):
     chi2 = float(np.sum(R[:n_data] ** 2))
     prior = float(np.sum(R[n_data:] ** 2))
     finite = np.isfinite(chi2)
+    outside = getattr(b, "outside", {}).get(k, {})
     ests = []
     if d and finite:
         JtJ = J.T @ J
-        cov = np.linalg.pinv(JtJ) if not np.all(np.isfinite(JtJ)) or np.linalg.cond(JtJ) > 1e14 else np.linalg.inv(JtJ)
+        ok = bool(np.all(np.isfinite(JtJ)))  # not at a bounded fit put in place of one outside the physical range
+        cov = (np.linalg.pinv(JtJ) if np.linalg.cond(JtJ) > 1e14 else np.linalg.inv(JtJ)) if ok else None
         mags = np.asarray(_magnitudes(model, jnp.asarray(z), jnp.asarray(idx)))
         for j, f in enumerate(idx):
             fault = get_fault(params, model.faults[f])
             lo, hi = float(model.lower[f]), float(model.upper[f])
             m = float(mags[f])
-            se = float(model.scale[f]) * math.sqrt(max(cov[j, j], 0.0))
+            se = float(model.scale[f]) * math.sqrt(max(cov[j, j], 0.0)) if ok else math.nan
             at = m <= lo + 1e-9 * (hi - lo) or m >= hi - 1e-9 * (hi - lo)
             if at:  # clipped: the data say only that the best magnitude lies beyond the search range
                 se = math.nan
-            ci = (lo, hi) if at else (max(m - 1.96 * se, lo), min(m + 1.96 * se, hi))
-            ests.append(FaultEstimate(fault.name, fault.unit, m, se, ci, fault.bounds, bool(at)))
+            out = outside.get(int(f))  # below the physical range (in the search extension)
+            if out is None and at and (m > lo or lo >= fault.bounds[0]):  # at a physical end: the best lies there or beyond
+                out = m
+            ests.append(_estimate(fault.name, fault.unit, m, se, fault.bounds, at, out))
     p = _params_at(model, jnp.asarray(z), jnp.asarray(idx))
     nuis = {n: float(np.asarray(P.get(p, n))) for n in model.nuisance}
     total = chi2 + prior if finite else math.inf
@@ -360,27 +563,52 @@ def _hypothesis(model, b, k, idx, n_data, params, names):
                       bool(b.done[k]) and b.messages[k] in CONVERGED, b.messages[k], p)
 
 
-def _no_worse_than_healthy(model, b, best, aux, healthy_z, healthy_total):
-    """Every fault hypothesis contains 'no fault' (all its magnitudes 0): rows of the batch
-    ``b`` whose search ended worse than that (a stiff fault whose trial steps all failed, e.g.
-    slide binding from its start) are replaced by the nested healthy point, magnitudes 0 with
-    the healthy nuisance fit, with the Jacobian there (for the intervals) and marked not
-    converged. Evaluated in the batch's own shape, those rows only (no new compilation)."""
-    total = np.sum(b.residuals**2, axis=1)
-    worse = [k for k in best if not total[k] <= healthy_total + _NO_WORSE_TOL]
-    if not worse:
-        return b
-    Z = np.array(b.z)
-    Z[worse] = np.concatenate([np.zeros(aux.shape[1]), healthy_z])
-    rows = np.zeros(Z.shape[0], bool)
-    rows[worse] = True
-    R, J = (np.asarray(a) for a in _residuals_and_jacobian(model, jnp.asarray(Z), aux, jnp.asarray(rows)))
-    better = [k for k in worse if np.sum(R[k] ** 2) < total[k] or not np.isfinite(total[k])]
+class _Searched(NamedTuple):
+    """A batch's search result with, per row, the faults whose best magnitude fell below their
+    physical range (fault index -> that magnitude): those rows hold the bounded fit instead."""
+
+    z: np.ndarray
+    residuals: np.ndarray
+    jacobian: np.ndarray
+    cost: np.ndarray
+    done: np.ndarray
+    messages: list
+    iterations: int
+    history: list
+    outside: dict
+
+
+def _bounded(model, b, best, aux, healthy_z, healthy_r, healthy_total):
+    """The physically bounded fits of a batch ``b``. Rows whose best magnitude lies below a
+    fault's physical range (in the search extension below 0) take the bounded fit, the nested
+    'no fault' point (magnitudes 0, the healthy nuisance fit: the same residuals); rows whose
+    search ended worse than 'no fault' (a stiff fault whose trial steps all failed, e.g. slide
+    binding from its start) are replaced by that point too, with the Jacobian there (for the
+    intervals), marked not converged. Evaluated in the batch's own shape (no new compilation)."""
+    mags = np.asarray(b.z)[:, :aux.shape[1]] * np.asarray(model.scale)[np.asarray(aux)]
+    phys_lo = np.array([get_fault(model.params, f).bounds[0] for f in model.faults])[np.asarray(aux)]
     z, res, jac, messages, done = np.array(b.z), np.array(b.residuals), np.array(b.jacobian), list(b.messages), np.array(b.done)
-    for k in better:
-        z[k], res[k], jac[k], done[k] = Z[k], R[k], J[k], False
-        messages[k] = "no better than 'no fault' from its starts: shown at magnitude 0"
-    return Minimised(z, res, jac, 0.5 * np.sum(res**2, axis=1), done, messages, b.iterations, b.history)
+    outside = {}
+    for k in best:
+        low = mags[k] < phys_lo[k] - 1e-12 * np.asarray(model.scale)[np.asarray(aux[k])]
+        if np.any(low):
+            outside[k] = {int(f): float(m) for f, m, lowf in zip(np.asarray(aux[k]), mags[k], low) if lowf}
+            z[k] = np.concatenate([np.zeros(aux.shape[1]), healthy_z])
+            res[k], jac[k] = healthy_r, np.nan
+            messages[k] = "best magnitude outside the physical range: ranked by the bounded fit (magnitude 0)"
+    total = np.sum(res**2, axis=1)
+    worse = [k for k in best if k not in outside and not total[k] <= healthy_total + _NO_WORSE_TOL]
+    if worse:
+        Z = np.array(z)
+        Z[worse] = np.concatenate([np.zeros(aux.shape[1]), healthy_z])
+        rows = np.zeros(Z.shape[0], bool)
+        rows[worse] = True
+        R, J = (np.asarray(a) for a in _residuals_and_jacobian(model, jnp.asarray(Z), aux, jnp.asarray(rows)))
+        for k in worse:
+            if np.sum(R[k] ** 2) < total[k] or not np.isfinite(total[k]):
+                z[k], res[k], jac[k], done[k] = Z[k], R[k], J[k], False
+                messages[k] = "no better than 'no fault' from its starts: shown at magnitude 0"
+    return _Searched(z, res, jac, 0.5 * np.sum(res**2, axis=1), done, messages, b.iterations, b.history, outside)
 
 
 def _fmea_rates(params, names, exposure_hours) -> dict:
@@ -404,6 +632,47 @@ def _priors(hyps, rate):
     return np.array([math.prod(rate[f] for f in h.faults) if h.faults else 1.0 - sum(rate.values()) for h in hyps])
 
 
+def _noise_vector(e) -> np.ndarray:
+    """The noise level of each residual of ``e`` (SI; ones where the experiment has no
+    per-channel noise, its residuals then being compared as they are)."""
+    if hasattr(e, "measured") and hasattr(e, "noise"):
+        return np.concatenate([np.full(np.size(e.measured[k]), float(e.noise[k])) for k in e.measured])
+    return np.ones(e.size)
+
+
+def _same_test(e, h) -> bool:
+    """Whether experiment ``e`` and the healthy record ``h`` are the same test (kind, outputs,
+    sample points)."""
+    if type(e) is not type(h) or e.size != h.size:
+        return False
+    if hasattr(e, "times"):
+        return list(e.measured) == list(h.measured) and np.allclose(np.asarray(e.times), np.asarray(h.times))
+    return True
+
+
+def _discrepancy(experiments, baseline):
+    """The discrepancy model's ``(offset, gain)`` per experiment, or ``None`` where it does not
+    apply (the baseline fits to the noise, has no records, or is not the same test)."""
+    if baseline is None or not baseline.misfits or baseline.residuals is None:
+        return None
+    if len(baseline.experiments) != len(experiments) or not all(map(_same_test, experiments, baseline.experiments)):
+        return None
+    out = []
+    for e, h, r in zip(experiments, baseline.experiments, baseline.residuals):
+        c = _noise_vector(h) / _noise_vector(e)
+        out.append((c * np.asarray(r), 1.0 / np.sqrt(1.0 + c**2)))
+    return out
+
+
+def _ambiguity_group(hyps, logpost) -> list:
+    """The best hypothesis and those explaining the data within a posterior factor of it."""
+    order = np.argsort(-logpost, kind="stable")
+    top = logpost[order[0]]
+    if not hyps[order[0]].faults:
+        return []
+    return [hyps[k] for k in order if hyps[k].faults and hyps[k].explains and logpost[k] >= top - _GROUP_LOG_RATIO]
+
+
 def diagnose(
     system,
     nominal_params,
@@ -417,13 +686,18 @@ def diagnose(
     exposure_hours: float = 1000.0,
     starts: Sequence[float] = (0.1,),
     max_iterations: int = 40,
+    baseline: Baseline | Sequence | None = None,
+    calibrate: Sequence[str] | None = None,
+    separate: bool = True,
+    noise_known: bool = True,
     progress=None,
 ) -> Diagnosis:
     """Rank 'no fault' and the fault hypotheses by how well they explain ``experiments``.
 
     Args:
         system: the system the experiments simulate (checked against them).
-        nominal_params: the valve's nominal (healthy) parameters.
+        nominal_params: the valve's nominal (healthy) parameters (with a baseline: the start
+            of its calibration).
         experiments: :mod:`identification.experiments` objects (time, frequency, static).
         faults: candidate faults (default: every registered fault of the parameters' family).
         pairs: also every pair of candidates (``True``), or the listed pairs.
@@ -434,8 +708,18 @@ def diagnose(
         starts: starting magnitudes of each fault as fractions of its search range (several:
             one row of the batch each, the best kept).
         max_iterations: Levenberg-Marquardt iterations.
+        baseline: the healthy valve to diagnose relative to: a :class:`Baseline`, or healthy
+            records of the same test (experiments), calibrated here (:func:`calibrate_baseline`
+            with ``calibrate``: parameter names, default chosen by identifiability).
+        noise_known: whether the experiments' noise levels are true ones; ``False`` (estimated
+            from the data) scales the statistics by the best hypothesis' chi2/dof whatever it is.
+        separate: when faults explain the data alike, name the test that separates them
+            (:func:`identification.detectability.separating_test`; costs a compilation).
+        progress: ``True`` prints what runs, and each iteration, to stderr (or a callable
+            ``(iteration, cost, radius)`` for the iterations).
     """
     t0 = time.perf_counter()
+    say = _say(progress)
     if criterion not in ("bic", "aic"):
         raise ValueError(f"criterion must be 'bic' or 'aic', got {criterion!r}")
     if not experiments:
@@ -450,9 +734,14 @@ def diagnose(
         nuisance = Nuisance(dict(nuisance))
     if priors not in (None, "fmea"):
         raise ValueError(f"priors must be None or 'fmea', got {priors!r}")
-    rate = _fmea_rates(nominal_params, names, exposure_hours) if priors == "fmea" else None
-    model = _model(nominal_params, experiments, names, nuisance)
-    z_nuis = _nuisance_start(model, nominal_params)
+    if baseline is not None and not isinstance(baseline, Baseline):
+        baseline = calibrate_baseline(system, nominal_params, baseline, calibrate=calibrate, faults=names, noise_known=noise_known,
+                                      progress=progress)
+    params = nominal_params if baseline is None else baseline.params
+    rate = _fmea_rates(params, names, exposure_hours) if priors == "fmea" else None
+    offsets = _discrepancy(experiments, baseline)
+    model = _model(params, experiments, names, nuisance, baseline, offsets)
+    z_nuis = _nuisance_start(model, params)
     n_data = int(sum(e.size for e in experiments))
     plain = [k for k, f in enumerate(names) if f not in SEPARATE]
     groups = [(np.zeros((1, 0), int), starts)]
@@ -460,29 +749,82 @@ def diagnose(
     groups += [(np.array([[k]]), (SEPARATE[f],)) for k, f in enumerate(names) if f in SEPARATE]
     if pairs:
         pl = list(itertools.combinations(range(len(names)), 2)) if pairs is True else \
-            [(names.index(get_fault(nominal_params, a).name), names.index(get_fault(nominal_params, b).name)) for a, b in pairs]
+            [(names.index(get_fault(params, a).name), names.index(get_fault(params, b).name)) for a, b in pairs]
         groups.append((np.array(pl, int).reshape(-1, 2), starts))
     hyps, iters, healthy = [], 0, None
     for idx, group_starts in groups:
-        b, best, aux = _solve(model, idx, tuple(group_starts), z_nuis, max_iterations=max_iterations, progress=progress)
+        what = "'no fault'" if idx.shape[1] == 0 else f"{idx.shape[0]} hypotheses of {idx.shape[1]} fault(s)"
+        say(f"diagnosis: {what}, {n_data} residuals ({time.perf_counter() - t0:.0f} s; the first evaluation compiles)")
+        b, best, aux = _solve(model, idx, tuple(group_starts), z_nuis, max_iterations=max_iterations, progress=_iterations(progress))
         iters += b.iterations
         if healthy is None:  # the first group: 'no fault'
-            healthy = (b.z[best[0]], float(np.sum(b.residuals[best[0]] ** 2)))
+            r = b.residuals[best[0]]
+            healthy = (b.z[best[0]], r, float(np.sum(r**2)))
         else:
-            b = _no_worse_than_healthy(model, b, best, aux, *healthy)
+            b = _bounded(model, b, best, aux, *healthy)
         for h, k in enumerate(best):
-            hyps.append(_hypothesis(model, b, k, idx[h], n_data, nominal_params, [names[i] for i in idx[h]]))
+            hyps.append(_hypothesis(model, b, k, idx[h], n_data, params, [names[i] for i in idx[h]]))
+    d = _rank(hyps, criterion, rate, n_data, baseline, offsets is not None, noise_known)
+    d.priors, d.iterations = priors or "uniform", iters
+    if separate and len(d.group) > 1:
+        from .detectability import separating_test
+
+        say(f"diagnosis: looking for a test that separates {', '.join(h.name for h in d.group)}")
+        d.separating_test = separating_test(params, [h.name for h in d.group], experiments, nuisance=nuisance)
+    d.seconds = time.perf_counter() - t0
+    say(f"diagnosis: done in {d.seconds:.1f} s")
+    return d
+
+
+def _rank(hyps, criterion, rate, n_data, baseline, relative, noise_known) -> Diagnosis:
+    """Model-error floor, scaled criteria, posterior and ranking of the hypotheses."""
+    explains = [h for h in hyps if h.explains and np.isfinite(h.chi2)]
+    raw_best = min(explains, key=lambda h: h.chi2 + h.prior_chi2 + len(h.faults) * math.log(n_data))
+    dof = max(n_data - len(raw_best.faults), 1)
+    ratio = raw_best.chi2 / dof
+    s2 = ratio if misfits(raw_best.chi2, dof) or not noise_known else 1.0
+    how = "scaled covariance: standard errors x sqrt(chi2/dof) = {f:.3g}, {c} from chi2 / {s:.3g}"
+    if not noise_known:
+        how = "noise estimated from the data: " + how
+    model_error = "none: the model explains the data to the noise level"
+    floor = baseline.chi2_dof if baseline is not None and baseline.misfits and not relative else None
+    if floor is not None and floor > s2:
+        s2 = floor
+        how = "scaled covariance by the baseline's floor: standard errors x sqrt(its chi2/dof) = {f:.3g}, {c} from chi2 / {s:.3g}"
+    misfit = misfits(raw_best.chi2, dof) or floor is not None
+    if s2 != 1.0:
+        model_error = how.format(f=math.sqrt(s2), c=criterion.upper(), s=s2)
+    if relative:
+        model_error = "discrepancy model: residuals relative to the healthy record's (its model error removed)" + \
+            (f"; then {model_error}" if s2 != 1.0 else "")
+    for h in hyps:
+        total = h.chi2 / s2 + h.prior_chi2
+        d = len(h.faults)
+        h.aic, h.bic = total + 2 * d, total + d * math.log(n_data)
+        h.estimates = [e.scaled(math.sqrt(s2)) for e in h.estimates]
     score = np.array([getattr(h, criterion) for h in hyps])
     pr = _priors(hyps, rate)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         logpost = np.log(pr) - 0.5 * (score - np.nanmin(score))
     logpost = np.where(np.isfinite(logpost), logpost, -np.inf)
     post = np.exp(logpost - np.max(logpost))
     post /= post.sum()
     for h, q in zip(hyps, post):
         h.posterior = float(q)
+    group = _ambiguity_group(hyps, logpost)
     order = np.argsort(-logpost, kind="stable")
-    return Diagnosis([hyps[k] for k in order], criterion, priors or "uniform", time.perf_counter() - t0, iters)
+    return Diagnosis([hyps[k] for k in order], criterion, "uniform", 0.0, 0, ratio, dof, s2, model_error, baseline, group, None, misfit)
+
+
+def _say(progress):
+    """Stage messages to stderr when ``progress`` is ``True``."""
+    return (lambda text: print(text, file=sys.stderr, flush=True)) if progress is True else (lambda text: None)
+
+
+def _iterations(progress):
+    if progress is True:
+        return lambda k, c, r: print(f"  iteration {k:3d}  lowest cost {c:.8g}  trust radius {r:.2g}", file=sys.stderr, flush=True)
+    return progress if callable(progress) else None
 
 
 def estimate_fault(system, nominal_params, experiments: Sequence, fault: str, *, nuisance=None, starts=(0.1, 0.5),
@@ -492,3 +834,97 @@ def estimate_fault(system, nominal_params, experiments: Sequence, fault: str, *,
     nuisance parameters (if any) fitted alongside."""
     d = diagnose(system, nominal_params, experiments, faults=[fault], nuisance=nuisance, starts=starts, max_iterations=max_iterations)
     return d.get(get_fault(nominal_params, fault).name)
+
+
+def calibration_candidates(params, faults) -> list[str]:
+    """Parameters a healthy record may calibrate by default: those the candidate faults act on
+    (the as-built values the faults are relative to)."""
+    out = []
+    for f in faults:
+        for n in get_fault(params, f).parameters:
+            if n not in out:
+                out.append(n)
+    return out
+
+
+def choose_calibration(params, experiments, candidates, *, max_parameters: int = 4, rel_se: float = 0.02) -> list[str]:
+    """Among ``candidates``, the parameters the healthy ``experiments`` determine, by pivoted QR
+    of ``d r / d ln theta`` at ``params``: greedily the column with the largest part not
+    explained by those already chosen, while that part gives a relative standard error below
+    ``rel_se`` (``1 / |P j| < rel_se``), at most ``max_parameters``."""
+    from .detectability import log_sensitivities
+
+    J = log_sensitivities(params, experiments, candidates)
+    chosen, rest = [], list(range(len(candidates)))
+    A = np.zeros((J.shape[0], 0))
+    while rest and len(chosen) < max_parameters:
+        Q = np.linalg.qr(A)[0] if A.shape[1] else np.zeros((J.shape[0], 0))
+        part = [np.linalg.norm(J[:, k] - Q @ (Q.T @ J[:, k])) for k in rest]
+        j = int(np.argmax(part))
+        if not np.isfinite(part[j]) or part[j] * rel_se < 1.0:
+            break
+        chosen.append(rest.pop(j))
+        A = J[:, chosen]
+    return [candidates[k] for k in chosen]
+
+
+def calibrate_baseline(system, params, experiments: Sequence, *, calibrate: Sequence[str] | None = None, faults=None,
+                       max_iterations: int = 30, noise_known: bool = True, progress=None) -> Baseline:
+    """Calibrate the as-built healthy valve on healthy records ``experiments`` (the same test as
+    the record to diagnose): fit the parameters ``calibrate`` (default: chosen by
+    identifiability among those the candidate ``faults`` act on, :func:`choose_calibration`)
+    from ``params``; the result's residual level is the model-error floor."""
+    from .fit import fit
+
+    experiments = tuple(experiments)
+    if not experiments:
+        raise ValueError("baseline: no healthy records")
+    say = _say(progress)
+    names = [f.name for f in list_faults(params)] if faults is None else list(faults)
+    if calibrate is None:
+        say("baseline: choosing the parameters to calibrate by identifiability")
+        free = choose_calibration(params, experiments, calibration_candidates(params, names))
+        how = f"chosen by identifiability among {len(calibration_candidates(params, names))} parameters the faults act on"
+    else:
+        free = list(calibrate)
+        for n in free:
+            P.info(params, n)  # a clear error for an unknown name
+        how = "given"
+    sources = ", ".join(getattr(e, "name", type(e).__name__) for e in experiments)
+    if not free:
+        r = [np.asarray(eqx.filter_jit(lambda e, q: e.residuals(q))(e, params)) for e in experiments]
+        chi2 = float(sum(np.sum(x**2) for x in r))
+        return Baseline(params, (), np.zeros(0), np.zeros((0, 0)), chi2, int(sum(e.size for e in experiments)), r, experiments,
+                        sources, how + ": none determined")
+    say(f"baseline: calibrating {', '.join(free)} on {sources}")
+    res = fit(params, experiments, free, max_iterations=max_iterations, noise_known=noise_known, progress=progress is True)
+    r = [np.asarray(res.residuals[getattr(e, "name", type(e).__name__)]) for e in experiments]
+    return Baseline(res.params, tuple(free), np.asarray(res.estimates), np.asarray(res.covariance), float(res.chi2), int(res.dof),
+                    r, experiments, sources, how)
+
+
+def baseline_from_fit(params_file, report=None) -> Baseline:
+    """A baseline from a fitted parameter file (``jaxsv fit``'s ``fitted.toml``) and its report
+    (``report.json``, default beside it): the fitted values with their covariance (standard
+    errors and correlations) and the fit's chi2/dof as the model-error floor."""
+    from pathlib import Path
+
+    from jaxsv import load_params
+
+    params_file = Path(params_file)
+    report = Path(report) if report is not None else params_file.with_name("report.json")
+    if not report.is_file():
+        raise FileNotFoundError(f"baseline {params_file}: no fit report {report} beside it (give it; it holds the fitted "
+                                "values' uncertainty)")
+    d = json.loads(report.read_text())
+    try:
+        par = d["parameters"]
+        names = tuple(par)
+        values = np.array([float(par[n]["estimate"]) for n in names])
+        se = np.array([float(par[n]["std_error"]) for n in names])
+        corr = np.array(d["correlation"], dtype=float).reshape(len(names), len(names))
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{report}: not a jaxsv fit report (missing {e})") from None
+    cov = np.nan_to_num(corr) * np.outer(se, se)
+    return Baseline(load_params(params_file), names, values, cov, float(d["chi2"]), int(d["dof"]), None, None, str(params_file),
+                    f"fitted, uncertainty from {report.name}")

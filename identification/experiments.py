@@ -104,6 +104,18 @@ class TimeDomain(eqx.Module):
         pred = self.predict(params)
         return jnp.concatenate([(pred[k] - self.measured[k]) / self.noise[k] for k in self.measured])
 
+    def failure(self, params) -> str | None:
+        """Why the simulation at ``params`` fails (solver, time reached, steps, reason), or
+        ``None`` when it succeeds (eager; for error messages)."""
+        s = self.solver_settings
+        solver = s.solver or self.system.default_solver
+        r = simulate(self.system, params, self.inputs, self.times, x0=self._x0(params), settings=s, throw=False)
+        if bool(r.ok):
+            return None
+        return (f"the solver {solver} (rtol {float(s.rtol):g}, atol {float(s.atol):g}) stopped at t = "
+                f"{1e3 * float(r.t_reached):.4g} ms of {1e3 * float(self.times[-1]):.4g} ms after {int(r.num_steps)} steps "
+                f"({r.message()})")
+
     @property
     def size(self) -> int:
         return int(sum(np.size(v) for v in self.measured.values()))

@@ -365,9 +365,7 @@ def fit(
     R, J = (np.asarray(a) for a in _residuals_and_jacobian(obj, Z))
     ok0 = np.all(np.isfinite(R), axis=1) & np.all(np.isfinite(J), axis=(1, 2))
     if not ok0[0]:
-        bad = _first_bad_experiment(experiments, fp.apply(params, jnp.asarray(z0)))
-        raise FitError(f"the residuals cannot be evaluated at the starting parameters ({bad}); check the start values, "
-                       "the data's units, and that the model simulates these inputs")
+        raise FitError(evaluation_error(experiments, fp.apply(params, jnp.asarray(z0)), "the starting parameters"))
     b = minimise(obj, Z, R, J, method=method, max_iterations=max_iterations, ftol=ftol, xtol=xtol, gtol=gtol,
                  learning_rate=learning_rate, progress=say)
     if not np.isfinite(b.cost[0]) or b.cost[0] > 1e30:
@@ -597,9 +595,20 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
     return Minimised(Zc, R, J, cost, done, messages, it, history)
 
 
-def _first_bad_experiment(experiments, params) -> str:
+def evaluation_error(experiments, params, where: str) -> str:
+    """Why the residuals cannot be evaluated at ``params`` (described as ``where``, e.g. "the
+    starting parameters"): the solver's failure (where and why) when a simulation fails, else
+    which experiment gives non-finite residuals."""
+    what = f"the residuals cannot be evaluated at {where}"
     for e in experiments:
+        name = getattr(e, "name", type(e).__name__)
+        why = e.failure(params) if hasattr(e, "failure") else None
+        if why:
+            return (f"{what}: the simulation of {name!r} fails: {why}; give that experiment other "
+                    "SolverSettings (solver, max_steps) or check the parameters")
         r = np.asarray(eqx.filter_jit(lambda e, q: e.residuals(q))(e, params))
         if not np.all(np.isfinite(r)):
-            return f"experiment {getattr(e, 'name', type(e).__name__)!r} gives non-finite residuals at {np.count_nonzero(~np.isfinite(r))} of {r.size} points"
-    return "non-finite Jacobian"
+            return (f"{what}: experiment {name!r} gives non-finite residuals at "
+                    f"{np.count_nonzero(~np.isfinite(r))} of {r.size} points; check the data's units, the inputs and the "
+                    "parameter set")
+    return f"{what}: their Jacobian is not finite"
