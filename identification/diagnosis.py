@@ -77,7 +77,7 @@ from jaxsv import parameters as P
 from jaxsv.faults import fmea_prior, get_fault, list_faults
 
 from .experiments import with_adjoint
-from .fit import CONVERGED, FitError, Minimised, _residuals_and_jacobian, evaluation_error, minimise
+from .fit import CONVERGED, FitError, _residuals_and_jacobian, evaluation_error, minimise
 
 __all__ = ["Nuisance", "FaultEstimate", "Hypothesis", "Diagnosis", "Baseline", "diagnose", "estimate_fault", "calibrate_baseline",
            "baseline_from_fit", "misfits", "DEFAULT_RATE_PER_FH"]
@@ -187,9 +187,10 @@ class _Hypotheses(eqx.Module):
     calibrated_root: jnp.ndarray = None  # L with L L^T the calibrated values' covariance
 
     def magnitudes(self, z, idx):
-        """All candidate faults' magnitudes (zeros but the hypothesis' own)."""
+        """All candidate faults' magnitudes (zeros but the hypothesis' own; the null index
+        ``len(faults)``, of range [0, 0], holds 'no fault')."""
         m = jnp.clip(self.scale[idx] * z[:idx.shape[0]], self.lower[idx], self.upper[idx])
-        return jnp.zeros(len(self.faults)).at[idx].set(m)
+        return jnp.zeros(len(self.faults) + 1).at[idx].set(m)[:len(self.faults)]
 
     def params_at(self, z, idx):
         p = self.params
@@ -477,8 +478,8 @@ def _model(params, experiments, faults, nuisance, baseline=None, offsets=None):
     nuisance = nuisance or Nuisance({})
     names, centre, sigma = nuisance.arrays(params)
     nlo, nhi = nuisance.limits(params)
-    rng = np.array([_search_range(params, get_fault(params, f)) for f in faults]).reshape(-1, 2)
-    scale = np.array([get_fault(params, f).bounds[1] - get_fault(params, f).bounds[0] for f in faults])
+    rng = np.array([_search_range(params, get_fault(params, f)) for f in faults] + [(0.0, 0.0)])  # + the null index
+    scale = np.array([get_fault(params, f).bounds[1] - get_fault(params, f).bounds[0] for f in faults] + [0.0])
     cal = () if baseline is None else tuple(baseline.calibrated)
     value = None if not cal else jnp.asarray(baseline.values, dtype=float)
     root = None if not cal else jnp.asarray(_root(np.asarray(baseline.covariance, dtype=float)))
@@ -494,45 +495,47 @@ def _nuisance_start(model, params):
     return np.array(z + [0.0] * len(model.calibrated))
 
 
-def _solve(model, idx, starts, z_nuis, *, max_iterations, progress):
-    """All hypotheses with ``d`` faults (rows of ``idx``), from each start fraction: the batch
-    result, per hypothesis the row of its best start, and the batch's fault indices per row."""
-    H, d = idx.shape
-    rows, zs = [], []
+def _solve(model, specs, z_nuis, *, max_iterations, progress):
+    """One batch of hypotheses of ``d`` fault coordinates each: ``specs`` lists per hypothesis
+    its fault indices (``d`` of them; the null index ``len(model.faults)``, a magnitude held at
+    0, makes 'no fault' a row of the single-fault batch: one compilation for both) and its start
+    fractions. Returns the batch result, per hypothesis the row of its best start, and the fault
+    indices per row."""
+    rows, zs, idx_rows = [], [], []
     scale = np.asarray(model.scale)
     lower, upper = np.asarray(model.lower), np.asarray(model.upper)
-    for h in range(H):
-        for s in starts if d else (None,):
-            zf = [] if s is None else [(lower[k] + s * (upper[k] - lower[k])) / scale[k] if upper[k] > 0 else 0.0
-                                       for k in idx[h]]
+    for h, (idx, starts) in enumerate(specs):
+        for s in starts:
+            zf = [(lower[k] + s * (upper[k] - lower[k])) / scale[k] if scale[k] > 0 and upper[k] > 0 else 0.0 for k in idx]
             rows.append(h)
+            idx_rows.append(idx)
             zs.append(np.concatenate([zf, z_nuis]))
+    d = len(specs[0][0])
     Z = jnp.asarray(np.array(zs).reshape(len(zs), d + len(z_nuis)))
-    aux = jnp.asarray(idx[np.array(rows)].reshape(len(rows), d), dtype=jnp.int32)
+    aux = jnp.asarray(np.array(idx_rows).reshape(len(rows), d), dtype=jnp.int32)
     R, J = (np.asarray(a) for a in _residuals_and_jacobian(model, Z, aux))
-    if d == 0 and not np.all(np.isfinite(R)):
-        raise FitError(evaluation_error(model.experiments, model.params_at(jnp.asarray(Z[0]), jnp.asarray(idx[0])),
+    null = [k for k, idx in enumerate(idx_rows) if all(i == len(model.faults) for i in idx)]
+    if null and not np.all(np.isfinite(R[null[0]])):
+        raise FitError(evaluation_error(model.experiments, model.params_at(jnp.asarray(Z[null[0]]), jnp.asarray(aux[null[0]])),
                                         "the healthy valve's parameters (no fault)"))
-    if Z.shape[1] == 0:  # 'no fault' without nuisance: nothing to fit
-        b = Minimised(np.asarray(Z), R, J, 0.5 * np.sum(R**2, axis=1), np.ones(1, bool), [CONVERGED[0]], 0, [])
-    else:
-        # a trust region, at first the whole search range: the coordinates are magnitudes in units of their range
-        b = minimise(model, Z, R, J, aux=aux, method="tr", radius=1.0, max_iterations=max_iterations, ftol=_FTOL,
-                     progress=progress)
+    # a trust region, at first the whole search range: the coordinates are magnitudes in units of their range
+    b = minimise(model, Z, R, J, aux=aux, method="tr", radius=1.0, max_iterations=max_iterations, ftol=_FTOL, progress=progress)
     best = {}
     for k, h in enumerate(rows):
         if h not in best or b.cost[k] < b.cost[best[h]]:
             best[h] = k
-    return b, [best[h] for h in range(H)], aux
+    return b, [best[h] for h in range(len(specs))], aux
 
 
 _magnitudes = eqx.filter_jit(lambda model, z, idx: model.magnitudes(z, idx))
 _params_at = eqx.filter_jit(lambda model, z, idx: model.params_at(z, idx))  # eager: 40 ms per hypothesis
 
 
-def _hypothesis(model, b, k, idx, n_data, params, names):
+def _hypothesis(model, b, k, idx, n_data, params):
     z, R, J = b.z[k], b.residuals[k], b.jacobian[k]
-    d = len(idx)
+    idx = np.asarray(idx)
+    names = [model.faults[i] for i in idx if i < len(model.faults)]
+    d = len(names)
     chi2 = float(np.sum(R[:n_data] ** 2))
     prior = float(np.sum(R[n_data:] ** 2))
     finite = np.isfinite(chi2)
@@ -586,7 +589,7 @@ def _bounded(model, b, best, aux, healthy_z, healthy_r, healthy_total):
     binding from its start) are replaced by that point too, with the Jacobian there (for the
     intervals), marked not converged. Evaluated in the batch's own shape (no new compilation)."""
     mags = np.asarray(b.z)[:, :aux.shape[1]] * np.asarray(model.scale)[np.asarray(aux)]
-    phys_lo = np.array([get_fault(model.params, f).bounds[0] for f in model.faults])[np.asarray(aux)]
+    phys_lo = np.array([get_fault(model.params, f).bounds[0] for f in model.faults] + [0.0])[np.asarray(aux)]
     z, res, jac, messages, done = np.array(b.z), np.array(b.residuals), np.array(b.jacobian), list(b.messages), np.array(b.done)
     outside = {}
     for k in best:
@@ -743,27 +746,26 @@ def diagnose(
     model = _model(params, experiments, names, nuisance, baseline, offsets)
     z_nuis = _nuisance_start(model, params)
     n_data = int(sum(e.size for e in experiments))
-    plain = [k for k, f in enumerate(names) if f not in SEPARATE]
-    groups = [(np.zeros((1, 0), int), starts)]
-    groups += [(np.array(plain, int).reshape(-1, 1), starts)] if plain else []
-    groups += [(np.array([[k]]), (SEPARATE[f],)) for k, f in enumerate(names) if f in SEPARATE]
+    null = (len(names),)  # 'no fault': the null index, its magnitude held at 0
+    groups = [[(null, (0.0,))] + [((k,), (SEPARATE[f],) if f in SEPARATE else tuple(starts)) for k, f in enumerate(names)]]
     if pairs:
         pl = list(itertools.combinations(range(len(names)), 2)) if pairs is True else \
             [(names.index(get_fault(params, a).name), names.index(get_fault(params, b).name)) for a, b in pairs]
-        groups.append((np.array(pl, int).reshape(-1, 2), starts))
+        groups.append([(tuple(q), tuple(starts)) for q in pl])
     hyps, iters, healthy = [], 0, None
-    for idx, group_starts in groups:
-        what = "'no fault'" if idx.shape[1] == 0 else f"{idx.shape[0]} hypotheses of {idx.shape[1]} fault(s)"
-        say(f"diagnosis: {what}, {n_data} residuals ({time.perf_counter() - t0:.0f} s; the first evaluation compiles)")
-        b, best, aux = _solve(model, idx, tuple(group_starts), z_nuis, max_iterations=max_iterations, progress=_iterations(progress))
+    for specs in groups:
+        d_fault = len(specs[0][0])
+        say(f"diagnosis: {len(specs)} hypotheses of {d_fault} fault(s){' and no fault' if d_fault == 1 else ''}, {n_data} residuals "
+            f"({time.perf_counter() - t0:.0f} s; the first evaluation compiles)")
+        b, best, aux = _solve(model, specs, z_nuis, max_iterations=max_iterations, progress=_iterations(progress))
         iters += b.iterations
-        if healthy is None:  # the first group: 'no fault'
+        if healthy is None:  # the first row of the first batch: 'no fault'
             r = b.residuals[best[0]]
-            healthy = (b.z[best[0]], r, float(np.sum(r**2)))
-        else:
-            b = _bounded(model, b, best, aux, *healthy)
+            healthy = (b.z[best[0]][1:], r, float(np.sum(r**2)))
+        rest = [k for h, k in enumerate(best) if specs[h][0] != null]
+        b = _bounded(model, b, rest, aux, *healthy)
         for h, k in enumerate(best):
-            hyps.append(_hypothesis(model, b, k, idx[h], n_data, params, [names[i] for i in idx[h]]))
+            hyps.append(_hypothesis(model, b, k, specs[h][0], n_data, params))
     d = _rank(hyps, criterion, rate, n_data, baseline, offsets is not None, noise_known)
     d.priors, d.iterations = priors or "uniform", iters
     if separate and len(d.group) > 1:

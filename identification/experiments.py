@@ -48,11 +48,14 @@ OUTPUT_OF = {
 }
 """Bench quantity (see :data:`identification.readers.QUANTITIES`) -> model output name."""
 
-def fit_settings(rtol: float = 1e-8, atol: float = 1e-10) -> SolverSettings:
+def fit_settings(rtol: float = 1e-8, atol: float = 1e-10, system=None) -> SolverSettings:
     """Solver settings for fits: forward-mode sensitivities (Gauss-Newton Jacobians) at a tight
     tolerance (the gradients of weakly acting parameters are only accurate to about the solver
-    tolerance, README "Solver choice")."""
-    return SolverSettings(rtol=rtol, atol=atol, adjoint="forward")
+    tolerance, README "Solver choice"). A ``system`` whose load asks for other ones at these
+    tolerances (``fit_solver``, ``fit_adjoint``: blocked ports) gets those."""
+    load = getattr(system, "load", None)
+    return SolverSettings(solver=getattr(load, "fit_solver", None), rtol=rtol, atol=atol,
+                          adjoint=getattr(load, "fit_adjoint", "forward"))
 
 
 class TimeDomain(eqx.Module):
@@ -92,8 +95,8 @@ class TimeDomain(eqx.Module):
 
     @property
     def solver_settings(self) -> SolverSettings:
-        """The settings its simulations use (``settings``, default :func:`fit_settings`)."""
-        return self.settings or fit_settings()
+        """The settings its simulations use (``settings``, default :func:`fit_settings` for its system)."""
+        return self.settings or fit_settings(system=self.system)
 
     def predict(self, params) -> dict:
         """Model outputs at ``times`` (SI)."""
@@ -208,7 +211,7 @@ class FrequencyDomain(eqx.Module):
     def solver_settings(self) -> SolverSettings:
         """The settings of its stepped-sine simulations (``settings``, default
         :func:`fit_settings` at rtol 1e-7, atol 1e-12)."""
-        return self.settings or fit_settings(rtol=1e-7, atol=1e-12)
+        return self.settings or fit_settings(rtol=1e-7, atol=1e-12, system=self.system)
 
     def model(self, params):
         """The model's complex response at ``freq_Hz``."""

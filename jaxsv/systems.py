@@ -70,6 +70,14 @@ class BlockedPorts(eqx.Module):
     input_defaults = {}
     output_units = {"P_A": "Pa", "P_B": "Pa"}
     preferred_solver = "kvaerno5"  # port pressures settle in microseconds: stiff
+    # At fitting tolerances (rtol 1e-8, atol 1e-10) Kvaerno5 is not: measured, bench valve, 4 mA
+    # step sampled at 10 kHz, 20 ms: Kvaerno5 1,259 steps / 0.40 s at rtol 1e-6 but 119,616 steps /
+    # 51 s at 1e-8 (200,000 by 6 ms with forward-mode derivatives; its Newton solve's derivative
+    # fails outright), Tsit5 17,496 / 0.60 s and 19,959 / 0.69 s. Forward mode through Tsit5's
+    # stiff steps gives d P_L / d Kf = 1.9e32; the tangent-linear model -0.108, x_v's within 1e-6
+    # of central differences. So fits take Tsit5 with the tangent-linear model:
+    fit_solver = "tsit5"
+    fit_adjoint = "tangent"
 
     def scales(self, p, ctx):
         return {"P_A": ctx.Ps, "P_B": ctx.Ps}
