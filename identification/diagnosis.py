@@ -54,8 +54,12 @@ with their covariance, enter every hypothesis as a correlated Gaussian nuisance 
 carried into each fault's interval. When the healthy record itself misfits after calibration,
 its residual is the *discrepancy model*: the faulted record's residuals are taken relative to
 it, ``(r_f - c r_h) / sqrt(1 + c^2)`` (``c`` the ratio of the two records' noise levels), the
-additive model error measured on the same test removed; otherwise (or for a baseline from a
-fitted parameter file) the baseline's ``chi2 / dof`` is a floor under ``s2``.
+additive model error measured on the same test removed. The ``chi2 / dof`` of a baseline the
+model misfits (from its record, or from the report of a fitted parameter file) is a floor under
+``s2`` either way, and the diagnosis says that the model misfits: the model error need not
+carry over unchanged to the faulted record (measured: the example's in-service record against
+a baseline calibrated in four parameters that left chi2/dof = 22 gave a 20 % clog as 0.2076 +-
+0.00026 with a chi2/dof of 1.19 after the discrepancy was removed).
 """
 
 from __future__ import annotations
@@ -399,9 +403,12 @@ class Diagnosis:
 
     def conclusion(self) -> str:
         lines = []
-        if self.misfit:
+        if self.misfit and misfits(self.chi2_dof * self.dof, self.dof):
             lines.append(f"the model does not explain these data to the noise level: chi2/dof = {self.chi2_dof:.3g} "
                          f"({self.dof} degrees of freedom) for the best hypothesis; model error: {self.model_error}")
+        elif self.misfit:
+            lines.append(f"the model does not explain the healthy baseline record to the noise level: chi2/dof = "
+                         f"{self.baseline.chi2_dof:.3g} after calibration; model error: {self.model_error}")
         lines.append(self.verdict())
         return "\n".join(lines)
 
@@ -789,7 +796,9 @@ def _rank(hyps, criterion, rate, n_data, baseline, relative, noise_known) -> Dia
     if not noise_known:
         how = "noise estimated from the data: " + how
     model_error = "none: the model explains the data to the noise level"
-    floor = baseline.chi2_dof if baseline is not None and baseline.misfits and not relative else None
+    # a baseline the calibrated model misfits: its chi2/dof is a floor under s2 even where its residual is
+    # removed (the discrepancy model), as the model error need not carry over to the faulted record unchanged
+    floor = baseline.chi2_dof if baseline is not None and baseline.misfits else None
     if floor is not None and floor > s2:
         s2 = floor
         how = "scaled covariance by the baseline's floor: standard errors x sqrt(its chi2/dof) = {f:.3g}, {c} from chi2 / {s:.3g}"
@@ -849,11 +858,13 @@ def calibration_candidates(params, faults) -> list[str]:
     return out
 
 
-def choose_calibration(params, experiments, candidates, *, max_parameters: int = 4, rel_se: float = 0.02) -> list[str]:
+def choose_calibration(params, experiments, candidates, *, max_parameters: int = 5, rel_se: float = 0.02,
+                       independent: float = 0.1) -> list[str]:
     """Among ``candidates``, the parameters the healthy ``experiments`` determine, by pivoted QR
     of ``d r / d ln theta`` at ``params``: greedily the column with the largest part not
     explained by those already chosen, while that part gives a relative standard error below
-    ``rel_se`` (``1 / |P j| < rel_se``), at most ``max_parameters``."""
+    ``rel_se`` (``1 / |P j| < rel_se``) and is at least ``independent`` of the column's norm
+    (not a near-copy of a chosen one), at most ``max_parameters``."""
     from .detectability import log_sensitivities
 
     J = log_sensitivities(params, experiments, candidates)
@@ -861,9 +872,11 @@ def choose_calibration(params, experiments, candidates, *, max_parameters: int =
     A = np.zeros((J.shape[0], 0))
     while rest and len(chosen) < max_parameters:
         Q = np.linalg.qr(A)[0] if A.shape[1] else np.zeros((J.shape[0], 0))
-        part = [np.linalg.norm(J[:, k] - Q @ (Q.T @ J[:, k])) for k in rest]
+        part = np.array([np.linalg.norm(J[:, k] - Q @ (Q.T @ J[:, k])) for k in rest])
+        norm = np.array([np.linalg.norm(J[:, k]) for k in rest])
+        part = np.where(np.isfinite(part) & (part >= independent * norm), part, 0.0)
         j = int(np.argmax(part))
-        if not np.isfinite(part[j]) or part[j] * rel_se < 1.0:
+        if part[j] * rel_se < 1.0:
             break
         chosen.append(rest.pop(j))
         A = J[:, chosen]
