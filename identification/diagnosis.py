@@ -108,6 +108,7 @@ _NO_WORSE_TOL = 0.01  # chi2 units: a fault hypothesis may end this much above '
 
 _MISFIT_Z = 3.09  # chi2 above dof + this many sqrt(2 dof) (its 99.9 % point): the model misfits
 _GROUP_LOG_RATIO = math.log(20.0)  # hypotheses within a posterior factor 20 of the best form its ambiguity group
+_ALIKE = 0.02  # and, when the model misfits, the faults whose isolability with the best is below this (they look alike)
 
 
 def misfits(chi2: float, dof: int) -> bool:
@@ -357,7 +358,8 @@ class Diagnosis:
     ``chi2_dof`` is the best hypothesis' data chi2 per degree of freedom; ``scale2`` the
     model-error factor ``s2`` the statistics use (1: the model explains the data to the noise);
     ``model_error`` says how model error was treated; ``group`` the ambiguity group of the
-    best hypothesis (those within a posterior factor 20 that explain the data) and
+    best hypothesis (those within a posterior factor 20 that explain the data, and when the model
+    misfits also the faults that look alike to the test, isolability below 0.02) and
     ``separating_test`` the candidate test that best tells the group's faults apart."""
 
     hypotheses: list
@@ -397,7 +399,7 @@ class Diagnosis:
             return f"no fault{beyond}: the data are explained by normal variation and sensor noise" + \
                 (" and the model's error" if self.misfit else "")
         if len(self.group) > 1:
-            return f"fault{beyond}, one of {len(self.group)} that explain the data alike: " + \
+            return f"fault{beyond}, one of {len(self.group)} that this test does not tell apart: " + \
                 "; ".join(e.text() for h in self.group for e in h.estimates)
         return f"fault{beyond}: " + "; ".join(e.text() for e in b.estimates)
 
@@ -775,6 +777,15 @@ def diagnose(
             hyps.append(_hypothesis(model, b, k, specs[h][0], n_data, params))
     d = _rank(hyps, criterion, rate, n_data, baseline, offsets is not None, noise_known)
     d.priors, d.iterations = priors or "uniform", iters
+    if d.misfit and len(d.best.faults) == 1:
+        # under model error, faults that look alike to this test (their sensitivity directions nearly
+        # parallel) are told apart only by second-order effects, which the model error corrupts
+        from .detectability import detectability
+
+        say("diagnosis: the model misfits; which faults look alike to this test")
+        alike = {f for pair in detectability(params, experiments, faults=names, nuisance=nuisance).look_alike(_ALIKE)
+                 for f in pair[:2] if d.best.faults[0] in pair[:2]}
+        d.group += [h for h in d.hypotheses if len(h.faults) == 1 and h.faults[0] in alike and h.explains and h not in d.group]
     if separate and len(d.group) > 1:
         from .detectability import separating_test
 
