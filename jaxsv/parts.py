@@ -186,6 +186,17 @@ class AbstractLoad(Part):
         """The solver a system with this load uses by default (chosen by measurement)."""
         return "tsit5"
 
+    @property
+    def fit_solver(self) -> str | None:
+        """The solver fits use at their tight tolerances (``None``: the system's default)."""
+        return None
+
+    @property
+    def fit_adjoint(self) -> str:
+        """How fits differentiate solves with this load (``"forward"``, or ``"tangent"`` where
+        forward mode through stiff explicit steps is wrong)."""
+        return "forward"
+
     @abc.abstractmethod
     def pressures(self, s: dict, u: dict, params, ctx: dict) -> dict:
         """Pressure at each of its ports [Pa] by port name."""
