@@ -131,7 +131,13 @@ def test_indexed_parameters_through_files_and_the_cli(p, tmp_path, capsys):
     data = np.loadtxt(out, delimiter=",", skiprows=1)
     x = data[:, header.index("x_v_mm")]
     np.testing.assert_allclose(x[-1], 0.1, rtol=2e-2)  # 2 K i / k = 2 * 1 N/A * 10 mA / 200 N/m, 5 time constants in
+    capsys.readouterr()
     assert cli.main(["simulate", "--params", str(path), "--input", "step:amplitude_V=1", "--output", str(tmp_path / "v.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "expected a unit of A" in err and "--drive voltage" in err
+    # the voltage-driven toy valve has a channel per coil: the CLI drives one command and says so
+    assert cli.main(["simulate", "--params", str(path), "--drive", "voltage", "--input", "step:amplitude_V=1",
+                     "--output", str(tmp_path / "v.csv")]) == 2
     assert "drives one" in capsys.readouterr().err
 
 

@@ -61,9 +61,9 @@ def add_parser(sub) -> dict:
     return {"simulate": run}
 
 
-def _signal(a, channel, unit):
+def _signal(a, channel, unit, drives):
     """``(signal, spec)`` of --input (default: a step after a baseline), with a hint when its
-    unit belongs to the other drive."""
+    unit belongs to the other drive and the family offers that drive (``drives``)."""
     from .. import signals
 
     spec = a.input or f"{_DEFAULT_INPUT[channel]},start_ms={a.duration_ms / 10:g}"
@@ -73,7 +73,7 @@ def _signal(a, channel, unit):
         return signals.from_spec(spec, unit), spec
     except signals.SignalError as e:
         other = {"A": ("V", "voltage"), "V": ("A", "current")}[unit]
-        if a.system == "open-loop" and _reads_as(spec, other[0]):
+        if a.system == "open-loop" and other[1] in drives and _reads_as(spec, other[0]):
             raise InputError(f"{e}; the coil is {channel}-driven: for a {other[1]} input add --drive {other[1]}") from None
         raise
 
@@ -92,12 +92,13 @@ def run(a) -> int:
     import jax.numpy as jnp
 
     from .. import io, plotting
+    from ..family import get_family
     from ..simulate import SolverSettings, simulate
 
     check_outputs({"--output": (a.output, "csv"), "--plot": (a.plot, "plot")}, overwrite=a.overwrite)
     params = load_faulted(a)
     system, channel, unit, const = build_system(a)
-    signal, spec = _signal(a, channel, unit)
+    signal, spec = _signal(a, channel, unit, get_family(params).drives)
     inputs = {channel: signal, **const}
     times = jnp.linspace(0.0, a.duration_ms * 1e-3, a.samples)
     solver = a.solver
