@@ -225,9 +225,15 @@ class FrequencyDomain(eqx.Module):
 
 class StaticCurveExperiment(eqx.Module):
     """A static curve: ``output`` (e.g. ``Q_L``) at steady state against the drive ``x`` (SI),
-    with ``noise`` the output's measurement noise. Steady states are found along a continuation
-    from the null (non-differentiable) and then polished by a differentiable Newton step
-    (:func:`jaxsv.analysis.operating_point`)."""
+    with ``noise`` the output's measurement noise (one value, or one per point). Steady states
+    are found along a continuation from the null (non-differentiable) and then polished by a
+    differentiable Newton step (:func:`jaxsv.analysis.operating_point`), once per distinct drive
+    value (``nodes``; a bench file of 52,000 rows at a 0.01 mA resolution has a few thousand).
+
+    A point whose steady state did not converge, or converged outside the physical pressure
+    range (:func:`jaxsv.analysis.static.physical_pressures`), has a NaN residual: a fit
+    refuses such a start (:meth:`failures` says where) and rejects steps that lead there, so
+    it never takes a non-converged steady state as data."""
 
     system: object = eqx.field(static=True)
     drive: str = eqx.field(static=True)
@@ -235,23 +241,61 @@ class StaticCurveExperiment(eqx.Module):
     x: jnp.ndarray
     y: jnp.ndarray
     noise: jnp.ndarray
+    nodes: jnp.ndarray
+    index: jnp.ndarray
     name: str = eqx.field(static=True, default="static curve")
 
-    def predict(self, params):
-        from jaxsv.analysis.static import steady_states
+    def __init__(self, system, drive, output, x, y, noise, name="static curve"):
+        self.system, self.drive, self.output, self.name = system, drive, output, name
+        xs = np.asarray(x, dtype=float)
+        nodes, index = np.unique(xs, return_inverse=True)
+        self.x, self.y, self.noise = jnp.asarray(xs), jnp.asarray(y, dtype=float), jnp.asarray(noise, dtype=float)
+        self.nodes, self.index = jnp.asarray(nodes), jnp.asarray(index.reshape(-1))
 
-        guess = steady_states(self.system, jax.lax.stop_gradient(params), self.x)
+    @eqx.filter_jit
+    def steady(self, params):
+        """``(output, ok)`` at each of ``nodes``: the model's steady output [SI] and whether
+        its steady state converged to a physical one. The continuation's steady state ``x*``
+        (no gradient) is followed by one Newton step with gradients, ``x* - J^-1 f(x*, p)`` with
+        ``J`` held constant: at convergence its value is ``x*`` and its derivative the implicit
+        function theorem's ``-J^-1 df/dp`` (as in :func:`jaxsv.analysis.operating_point`)."""
+        from jaxsv.analysis.operating_point import _RATE_SCALE
+        from jaxsv.analysis.static import physical_pressures, steady_states
+        from jaxsv.linalg import solve
 
-        def one(xk, x_guess):
+        frozen = jax.lax.stop_gradient(params)
+        guess = steady_states(self.system, frozen, self.nodes)
+        scale = jax.lax.stop_gradient(self.system.state_scales(params))
+
+        def one(xk, x_star):
             u = {n: jnp.asarray(self.system.input_defaults.get(n, 0.0)) for n in self.system.input_names}
             u[self.drive] = xk
-            op = operating_point(self.system, params, u, x0=x_guess, throw=False)
-            return self.system.outputs(0.0, op.x, op.u, params)[self.output]
+            f = lambda z, p: self.system.rhs(0.0, z * scale, u, p) / scale / _RATE_SCALE
+            z = x_star / scale
+            x = (z - solve(jax.lax.stop_gradient(jax.jacfwd(f)(z, frozen)), f(z, params))) * scale
+            out = self.system.outputs(0.0, x, u, params)
+            return out[self.output], physical_pressures(out, params)
 
-        return jax.vmap(one)(self.x, jax.lax.stop_gradient(guess.states))
+        y, ok = jax.vmap(one)(self.nodes, jax.lax.stop_gradient(guess.states))
+        return y, ok & guess.ok
+
+    def predict(self, params):
+        """The model's steady output at each data point [SI]; NaN where it did not converge."""
+        y, ok = self.steady(params)
+        return jnp.where(ok, y, jnp.nan)[self.index]
 
     def residuals(self, params):
         return (self.predict(params) - self.y) / self.noise
+
+    def failures(self, params) -> str:
+        """Where the model has no converged, physical steady state ('' if everywhere)."""
+        _, ok = self.steady(params)
+        bad = np.asarray(self.nodes)[~np.asarray(ok)]
+        if not bad.size:
+            return ""
+        unit = dict(self.system.input_units).get(self.drive, "")
+        return (f"no converged, physical steady state at {bad.size} of {np.size(self.nodes)} {self.drive} values "
+                f"(from {bad.min():.4g} to {bad.max():.4g} {unit})")
 
     @property
     def size(self) -> int:

@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..linalg import solve
 from ..parameters import require_x64
 from ..system import System
 
@@ -69,8 +70,10 @@ def constant_inputs(system: System, inputs) -> dict:
 def newton_iterate(residual, z0, *, max_steps: int, atol: float, rtol: float = 0.0, residual_tol: float = 0.0):
     """Plain Newton iterations on ``residual(z) = 0`` (no gradient through them), until the step
     is below ``atol + rtol |z|``, the residual below ``residual_tol``, or ``max_steps``.
-    Returns ``(z, steps)``. Written with ``jnp.linalg.solve`` rather than optimistix/lineax so
-    that it also runs inside ``jax.shard_map`` (lineax's solve does not there, lineax#185)."""
+    Returns ``(z, steps)``. Written with :func:`jaxsv.linalg.solve` rather than optimistix/lineax
+    so that it also runs inside ``jax.shard_map`` (lineax's solve does not there, lineax#185), and
+    rather than ``jnp.linalg.solve`` so that a large batch of steady states never reaches the
+    LAPACK kernels that deadlock XLA's CPU thread pool (see :mod:`jaxsv.linalg`)."""
     jac = jax.jacfwd(residual)
 
     def cond(c):
@@ -80,7 +83,7 @@ def newton_iterate(residual, z0, *, max_steps: int, atol: float, rtol: float = 0
     def body(c):
         z, k, _ = c
         r = residual(z)
-        dz = jnp.linalg.solve(jac(z), r)
+        dz = solve(jac(z), r)
         z_new = z - dz
         done = jnp.all(jnp.abs(dz) <= atol + rtol * jnp.abs(z_new)) | (jnp.max(jnp.abs(r)) <= residual_tol)
         return z_new, k + 1, done | ~jnp.all(jnp.isfinite(z_new))
@@ -96,10 +99,10 @@ def _newton(residual, z0, args, rtol, atol, max_steps):
     frozen = jax.lax.stop_gradient(args)
     jac = jax.jacfwd(residual)
     z, steps = newton_iterate(lambda z: residual(z, frozen), z0, max_steps=max_steps, atol=atol, rtol=rtol)
-    step = jnp.linalg.solve(jac(z, frozen), residual(z, frozen))
+    step = solve(jac(z, frozen), residual(z, frozen))
     converged = jnp.all(jnp.abs(step) <= 10.0 * (atol + rtol * jnp.abs(z))) & jnp.all(jnp.isfinite(z))
     # the differentiable final step
-    z = z - jnp.linalg.solve(jax.lax.stop_gradient(jac(z, frozen)), residual(z, args))
+    z = z - solve(jax.lax.stop_gradient(jac(z, frozen)), residual(z, args))
     return z, converged, steps
 
 

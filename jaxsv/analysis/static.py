@@ -189,8 +189,27 @@ def _steady_path(system, params, start: dict, target: dict):
     z, _ = jax.lax.scan(step, system.initial_state(params) / scale, jnp.asarray(_PATH))
     x = z * scale
     res = jnp.max(jnp.abs(system.rhs(0.0, x, target, params) / scale / _RATE_SCALE))
-    ok = jnp.all(jnp.isfinite(x)) & (res < _OK_RESIDUAL)
-    return x, system.outputs(0.0, x, target, params), ok
+    out = system.outputs(0.0, x, target, params)
+    ok = jnp.all(jnp.isfinite(x)) & (res < _OK_RESIDUAL) & physical_pressures(out, params)
+    return x, out, ok
+
+
+_PRESSURES = ("P1", "P2", "P_A", "P_B")
+
+
+def physical_pressures(outputs: dict, params):
+    """Whether the pilot and port pressures among ``outputs`` lie between return and supply
+    pressure (to 0.1 % of their difference): at a steady state every chamber is fed through
+    orifices from supply and drained to return, so a Newton solution outside (e.g. 298 bar at
+    a 206 bar supply) is a spurious root of the regularised orifice law, not a steady state.
+    True where the parameters have no ``supply`` section."""
+    supply = getattr(params, "supply", None)
+    names = [n for n in _PRESSURES if n in outputs]
+    if supply is None or not names:
+        return jnp.asarray(True)
+    tol = 1e-3 * (supply.pressure - supply.return_pressure)
+    p = jnp.stack([outputs[n] for n in names])
+    return jnp.all((p >= supply.return_pressure - tol) & (p <= supply.pressure + tol), axis=0)
 
 
 @eqx.filter_jit

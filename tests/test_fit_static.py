@@ -1,0 +1,137 @@
+"""Static fits of bench files as they come: large files (no deadlock in XLA's CPU thread
+pool), steady states that do not converge, and the small dense solve that replaces LAPACK in
+the steady-state Newton iterations."""
+
+import subprocess
+import sys
+import textwrap
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxsv
+from identification.experiments import StaticCurveExperiment
+from identification.fit import FitError, _Objective, _value_and_jacobian, fit
+from identification.free import free_parameters
+from jaxsv.linalg import solve
+from jaxsv.systems import PressureLoad
+
+LAPACK = {"lu", "triangular_solve", "cholesky", "qr", "eig", "eigh", "svd", "lu_pivots_to_permutation", "householder_product",
+          "geqrf", "tridiagonal_solve", "schur", "hessenberg"}
+
+
+@pytest.fixture(scope="module")
+def flow_system():
+    return jaxsv.OpenLoop(jaxsv.TwoStageValve(drive="current"), PressureLoad())
+
+
+def test_small_solve_matches_numpy_and_differentiates_like_lapack():
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(7, 7))
+    A[0, 0] = 0.0  # no pivot on the diagonal: needs row exchanges
+    b = rng.normal(size=7)
+    B = rng.normal(size=(7, 3))
+    np.testing.assert_allclose(solve(A, b), np.linalg.solve(A, b), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(solve(A, B), np.linalg.solve(A, B), rtol=1e-12, atol=1e-12)
+    batch = rng.normal(size=(5, 7, 7))
+    np.testing.assert_allclose(jax.vmap(solve)(batch, B[:, :1].T.repeat(5, 0)), np.linalg.solve(batch, B[:, :1].T.repeat(5, 0)[..., None])[..., 0],
+                               rtol=1e-10)
+    dA, db = rng.normal(size=(7, 7)), rng.normal(size=7)
+    ours = jax.jvp(solve, (A, b), (dA, db))[1]
+    ref = jax.jvp(jnp.linalg.solve, (A, b), (dA, db))[1]
+    np.testing.assert_allclose(ours, ref, rtol=1e-10, atol=1e-12)
+    g = jax.grad(lambda a, v: jnp.sum(solve(a, v) ** 2), argnums=(0, 1))(A, b)
+    gr = jax.grad(lambda a, v: jnp.sum(jnp.linalg.solve(a, v) ** 2), argnums=(0, 1))(A, b)
+    for x, y in zip(g, gr):
+        np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-12)
+    assert not np.all(np.isfinite(solve(np.ones((3, 3)), np.ones(3))))  # singular: non-finite, as LAPACK
+    with pytest.raises(ValueError, match="shape"):
+        solve(np.ones((3, 2)), np.ones(3))
+
+
+def test_a_large_batch_of_solves_finishes():
+    """Two vmapped 13 x 13 solves of 52,000 systems in one jit: with ``jnp.linalg.solve`` XLA
+    runs the two LAPACK kernels at once on the 2-thread pool and both wait forever (the hang of
+    a 52,000-point static fit); the plain-XLA solve finishes. In a subprocess, under a timeout."""
+    code = textwrap.dedent("""
+        import jax, jax.numpy as jnp
+        jax.config.update("jax_enable_x64", True)
+        from jaxsv.linalg import solve
+        n, m = 52000, 13
+        A = 3 * jnp.eye(m) + 0.1 * jax.random.normal(jax.random.PRNGKey(0), (n, m, m))
+        b = jnp.ones((n, m))
+        f = jax.jit(lambda A, b: jax.vmap(solve)(A, b) + jax.vmap(solve)(2 * A, 3 * b))
+        x = f(A, b)
+        r = jnp.max(jnp.abs(jnp.einsum("nij,nj->ni", A, x) - 2.5 * b))
+        print("residual", float(r))
+        """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=180)
+    assert out.returncode == 0, out.stderr
+    assert float(out.stdout.split()[-1]) < 1e-10
+
+
+def _primitives(jaxpr, seen):
+    for eqn in jaxpr.eqns:
+        seen.add(eqn.primitive.name)
+        for v in eqn.params.values():
+            for sub in v if isinstance(v, (tuple, list)) else (v,):
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    _primitives(inner, seen)
+    return seen
+
+
+def test_the_static_fit_never_hands_lapack_a_batch(moog31, flow_system):
+    """The residuals and Jacobian of a static curve (what every fit iteration evaluates, vmapped
+    over the curve's points) contain no LAPACK call, at any number of points."""
+    x = jnp.linspace(-6e-3, 6e-3, 41)
+    e = StaticCurveExperiment(flow_system, "current", "Q_L", x, 2.0e-2 * x, 1e-6)
+    fp = free_parameters(moog31, ["ports.w", "torque_motor.M0"])
+    obj = _Objective(moog31, (e,), fp, None, 3.0)
+    z = jnp.asarray(fp.z(fp.values(moog31)))
+    used = _primitives(jax.make_jaxpr(lambda z: _value_and_jacobian(obj, z))(z).jaxpr, set())
+    assert "while" in used and not used & LAPACK, used & LAPACK
+
+
+def test_static_experiment_solves_each_distinct_current_once_and_refuses_non_converged_points(moog31, flow_system):
+    # beyond about 2.6 x rated current (21 mA) the steady-state continuation of moog31 fails
+    i = np.concatenate([np.linspace(-6e-3, 6e-3, 38), [22e-3, 24e-3, 25e-3]])
+    x = np.concatenate([i, i])  # a sweep up and down: every current twice
+    e = StaticCurveExperiment(flow_system, "current", "Q_L", x, 2.0e-2 * x, 1e-6, name="flow")
+    assert e.nodes.shape == (41,) and e.size == 82
+    ref = jaxsv.analysis.flow_curve(flow_system, moog31, jnp.asarray(i[:38]))["Q_L"]
+    pred = np.asarray(e.predict(moog31))
+    np.testing.assert_allclose(pred[:38], ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(pred[:41], pred[41:])
+    assert np.all(np.isnan(pred[38:41]))  # never a number where the steady state did not converge
+    assert "no converged, physical steady state at 3 of 41 current values (from 0.022 to 0.025 A)" in e.failures(moog31)
+    with pytest.raises(FitError, match="'flow': no converged, physical steady state at 3 of 41"):
+        fit(moog31, [e], ["ports.w"], max_iterations=2)
+
+
+def _write_export(path, n):
+    """A LabVIEW-style export of a slow current sweep, +-6 mA up and down, ``n`` rows, currents
+    in amperes with 3 significant digits as LabVIEW's engineering format prints them."""
+    t = np.linspace(0.0, 1.0, n)
+    i = 6e-3 * np.sin(2 * np.pi * t)
+    q = 2.03 * i * 1e3 + np.random.default_rng(0).normal(0.0, 0.05, n)  # L/min, about moog31's gain
+    rows = "\n".join(f"{a * 1e3:.2f}m\t{b:.2f}" for a, b in zip(i, q))
+    path.write_text("Current (A)\tFlow (L/min)\n" + rows + "\n")
+
+
+def test_a_52000_row_static_fit_finishes(tmp_path):
+    """The fit of a whole bench file (52,000 rows, 1,201 distinct currents) finishes, in a
+    subprocess under a timeout (it used to deadlock)."""
+    data = tmp_path / "flow.txt"
+    _write_export(data, 52000)
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-m", "jaxsv.cli", "fit", str(data), "--kind", "static", "--free", "ports.w",
+                          "--noise", "flow=0.05L/min", "--max-iterations", "3", "--quiet", "--out", str(tmp_path / "fit")],
+                         capture_output=True, text=True, timeout=400)
+    seconds = time.perf_counter() - t0
+    assert out.returncode in (0, 1, 3), out.stderr
+    assert "52000 residuals" in out.stderr and (tmp_path / "fit" / "report.json").exists(), out.stderr
+    assert seconds < 400
