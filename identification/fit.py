@@ -53,6 +53,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxsv.io import to_display
+
 from .free import FreeParameters, free_parameters
 
 __all__ = ["FitError", "FitResult", "Identifiability", "fit", "robust_transform"]
@@ -162,6 +164,7 @@ class Identifiability:
     null_directions: list  # list of dicts parameter -> weight of the near-null combinations
     undetermined: list  # parameters the data cannot determine
     column_norms: dict  # parameter -> |d r / d ln theta|
+    correlated: list = dataclasses.field(default_factory=list)  # (name, name, r) with |r| > CORRELATED
 
     def text(self) -> str:
         lines = [f"singular values of d r / d ln theta: {', '.join(f'{s:.3g}' for s in self.singular_values)}"
@@ -169,11 +172,16 @@ class Identifiability:
         for d in self.null_directions:
             combo = " ".join(f"{w:+.2f} ln {n}" for n, w in d.items())
             lines.append(f"near-null combination (poorly determined): {combo}")
+        if self.correlated:
+            lines.append(f"correlated above {CORRELATED}: " + "; ".join(f"{a} ~ {b} {r:+.4f}" for a, b, r in self.correlated))
         if self.undetermined:
             lines.append(f"the data cannot determine: {', '.join(self.undetermined)}")
         elif self.null_directions:
             mixed = sorted({n for d in self.null_directions for n in d})
             lines.append(f"the data determine only combinations of: {', '.join(mixed)} (fix all but one, or add a test that separates them)")
+        elif self.correlated:
+            mixed = sorted({n for a, b, _ in self.correlated for n in (a, b)})
+            lines.append(f"the data determine mainly combinations of: {', '.join(mixed)}; each alone only to its interval")
         else:
             lines.append("every free parameter is determined by the data")
         return "\n".join(lines)
@@ -205,6 +213,14 @@ class FitResult:
     start_costs: np.ndarray
     seconds: float
     method: str
+    flags: list = dataclasses.field(default_factory=list)  # what makes the result untrustworthy, one line each
+    warnings: list = dataclasses.field(default_factory=list)  # what limits it (parameters correlated above CORRELATED)
+    noise: dict = dataclasses.field(default_factory=dict)  # experiment name -> noise_scales(experiment)
+
+    @property
+    def trustworthy(self) -> bool:
+        """Converged by the stop test, and nothing in :attr:`flags`."""
+        return self.converged and not self.flags
 
     @property
     def values(self) -> dict:
@@ -220,14 +236,23 @@ class FitResult:
 
     def report(self) -> str:
         """A text report: convergence, fit quality, estimates, correlations, identifiability."""
+        state = ("converged" if self.trustworthy else f"stopped, but NOT a trustworthy fit ({len(self.flags)} problem(s) below)"
+                 if self.converged else "NOT converged")
         out = [
-            f"fit ({self.method}): {'converged' if self.converged else 'NOT converged'} after {self.iterations} iterations "
-            f"in {self.seconds:.1f} s ({self.message})",
+            f"fit ({self.method}): {state} after {self.iterations} iterations in {self.seconds:.1f} s ({self.message})",
             f"cost 0.5*chi2 = {self.cost:.6g}; chi2/dof = {self.chi2 / max(self.dof, 1):.4g} with {self.dof} degrees of freedom"
             + ("" if self.noise_known else " (noise level estimated from the residuals)"),
         ]
         if self.start_costs.size > 1:
             out.append(f"multi-start: {self.start_costs.size} starts, costs from {np.nanmin(self.start_costs):.4g} to {np.nanmax(self.start_costs):.4g}")
+        out += [f"PROBLEM: {f}" for f in self.flags] + [f"WARNING: {w}" for w in self.warnings]
+        for name, scales in self.noise.items():
+            for q, (sigma, si) in scales.items():
+                v, unit = to_display(q, sigma, si)
+                lo, hi = float(np.min(v)), float(np.max(v))
+                rng = f"{lo:.4g} {unit}" if np.isclose(lo, hi, rtol=1e-9) else f"{lo:.4g} to {hi:.4g} {unit} (per point)"
+                out.append(f"noise of {q} in {name}: {rng}" + ("" if self.noise_known else
+                           "; not given: the intervals are scaled by the residual (give --noise for true ones)"))
         out += ["", self.table(), ""]
         if len(self.free.names) > 1:
             pairs = [(abs(self.correlation[i, j]), i, j) for i in range(len(self.free.names)) for j in range(i)]
@@ -235,14 +260,34 @@ class FitResult:
             strong = [f"{self.free.names[i]} ~ {self.free.names[j]}: {self.correlation[i, j]:+.3f}" for c, i, j in pairs[:5] if c > 0.5]
             out.append("strongest correlations: " + ("; ".join(strong) if strong else "none above 0.5"))
         out.append(self.identifiability.text())
+        physical = self.physical_residual_rms()
         for name, r in self.residuals.items():
-            out.append(f"residual RMS (noise units) {name}: {float(np.sqrt(np.mean(np.square(r)))):.4g} over {np.size(r)} points")
+            extra = "; ".join(f"{q} {v:.4g} {unit}" for q, (v, unit) in physical.get(name, {}).items())
+            out.append(f"residual RMS (noise units) {name}: {float(np.sqrt(np.mean(np.square(r)))):.4g} over {np.size(r)} points"
+                       + (f" (physical: {extra})" if extra else ""))
         return "\n".join(out)
+
+    def physical_residual_rms(self) -> dict:
+        """``{experiment: {quantity: (RMS of model - measured, display unit)}}``: the residuals
+        times their noise, in the units of the bench sheet."""
+        out = {}
+        for name, r in self.residuals.items():
+            k0, d = 0, {}
+            for q, (sigma, si) in self.noise.get(name, {}).items():
+                n = sigma.size
+                v, unit = to_display(q, np.asarray(r[k0:k0 + n]) * sigma, si) if q not in ("log magnitude", "phase") else \
+                    (np.asarray(r[k0:k0 + n]) * sigma * (100.0 if q == "log magnitude" else 180.0 / math.pi), "%" if q == "log magnitude" else "deg")
+                d[q] = (float(np.sqrt(np.mean(np.square(v)))), unit)
+                k0 += n
+            out[name] = d
+        return out
 
     def to_dict(self) -> dict:
         """JSON-ready summary."""
         return {
-            "method": self.method, "converged": self.converged, "message": self.message, "iterations": self.iterations,
+            "method": self.method, "converged": self.converged, "trustworthy": self.trustworthy, "flags": list(self.flags),
+            "warnings": list(self.warnings),
+            "message": self.message, "iterations": self.iterations,
             "seconds": self.seconds, "cost": self.cost, "chi2": self.chi2, "dof": self.dof, "noise_known": self.noise_known,
             "parameters": {n: {"unit": self.free.units[k], "start": float(self.start_values[k]), "estimate": float(self.estimates[k]),
                                "std_error": float(self.std_errors[k]), "ci95": [float(x) for x in self.ci95[k]]}
@@ -251,19 +296,29 @@ class FitResult:
             "identifiability": {"singular_values": self.identifiability.singular_values.tolist(),
                                 "condition_number": self.identifiability.condition_number,
                                 "null_directions": self.identifiability.null_directions,
-                                "undetermined": self.identifiability.undetermined},
+                                "undetermined": self.identifiability.undetermined,
+                                "correlated": [list(c) for c in self.identifiability.correlated]},
             "residual_rms": {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in self.residuals.items()},
+            "residual_rms_physical": {k: {q: {"value": v, "unit": u} for q, (v, u) in d.items()}
+                                      for k, d in self.physical_residual_rms().items()},
+            "noise": {k: {q: {"min": float(np.min(to_display(q, s, si)[0])), "max": float(np.max(to_display(q, s, si)[0])),
+                              "unit": to_display(q, s[:1], si)[1]} for q, (s, si) in d.items()} for k, d in self.noise.items()},
             "history": [float(c) for c in self.history],
         }
 
-    def save(self, path, *, description: str = "", overwrite: bool = False):
+    def save(self, path, *, description: str = "", overwrite: bool = False, sources: Mapping[str, str] | None = None):
         """Write the fitted parameter set; each fitted value's source says estimate, standard
-        error and interval."""
+        error, interval, the start and its source, and any problem of the fit with it; the other
+        parameters keep their notes from ``sources`` (e.g. ``read_param_file(start).sources``)."""
         from jaxsv.params import save_params
 
-        sources = {n: f"fitted: {self.estimates[k]:.6g} +- {self.std_errors[k]:.3g} {self.free.units[k]} (1 sigma), "
-                      f"95 % [{self.ci95[k, 0]:.6g}, {self.ci95[k, 1]:.6g}]" for k, n in enumerate(self.free.names)}
-        return save_params(self.params, path, sources=sources, description=description or f"fitted by jaxsv ({self.method})",
+        notes = dict(sources or {})
+        for k, n in enumerate(self.free.names):
+            problems = [f for f in self.flags if f.startswith(n) or f" {n} " in f" {f} "]
+            start = f"; start {self.start_values[k]:.6g}" + (f" ({notes[n]})" if notes.get(n) else "")
+            notes[n] = (f"fitted: {self.estimates[k]:.6g} +- {self.std_errors[k]:.3g} {self.free.units[k]} (1 sigma), "
+                        f"95 % [{self.ci95[k, 0]:.6g}, {self.ci95[k, 1]:.6g}]{start}" + "".join(f"; PROBLEM: {f}" for f in problems))
+        return save_params(self.params, path, sources=notes, description=description or f"fitted by jaxsv ({self.method})",
                            overwrite=overwrite)
 
     def save_json(self, path, *, overwrite: bool = False):
@@ -274,12 +329,16 @@ class FitResult:
         return p
 
 
-def _identifiability(J_rel, names, tol=1e-3) -> Identifiability:
+CORRELATED = 0.99
+"""A correlation above this (in magnitude) means the data determine only a combination."""
+
+
+def _identifiability(J_rel, names, tol=1e-3, correlation=None) -> Identifiability:
     _, s, Vt = np.linalg.svd(J_rel, full_matrices=False)
     cond = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
     norms = {n: float(np.linalg.norm(J_rel[:, k])) for k, n in enumerate(names)}
     null, undetermined = [], []
-    ref = s[0] if s.size else 1.0
+    ref = s[0] if s.size and s[0] > 0 else 1.0  # all zero (e.g. every parameter on a bound): nothing is determined
     for k in range(s.size):
         if s[k] < tol * ref:
             v = Vt[k]
@@ -291,7 +350,11 @@ def _identifiability(J_rel, names, tol=1e-3) -> Identifiability:
         top = max(d, key=lambda k: abs(d[k]))
         if abs(d[top]) > 0.9 and top not in undetermined:
             undetermined.append(top)
-    return Identifiability(s, cond, null, undetermined, norms)
+    correlated = []
+    if correlation is not None:
+        c = np.nan_to_num(np.asarray(correlation), nan=0.0)
+        correlated = [(names[i], names[j], float(c[i, j])) for i in range(len(names)) for j in range(i) if abs(c[i, j]) > CORRELATED]
+    return Identifiability(s, cond, null, undetermined, norms, correlated)
 
 
 def _starts(free: FreeParameters, z0, n, seed):
@@ -396,16 +459,77 @@ def fit(
     hi = np.asarray(fp.theta(jnp.asarray(zb + 1.96 * sez)))
     ci = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(se, se)
+        corr = np.clip(cov / np.outer(se, se), -1.0, 1.0)  # a singular J^T J: round-off beyond +-1, or inf
     dlnth_dz = np.where(theta != 0, dth / np.where(theta != 0, theta, 1.0), dth)  # signed zero-valued: per unit
-    ident = _identifiability(np.nan_to_num(Jb / dlnth_dz[None, :]), list(fp.names))
+    with np.errstate(invalid="ignore", divide="ignore"):  # a parameter on its bound: d theta / d z = 0
+        J_rel = np.nan_to_num(Jb / dlnth_dz[None, :])
+    ident = _identifiability(J_rel, list(fp.names), correlation=corr)
     pieces, k0 = {}, 0
     for e in experiments:
         pieces[getattr(e, "name", type(e).__name__)] = Rb[k0:k0 + e.size]
         k0 += e.size
     converged = bool(done[best]) and message in CONVERGED
+    flags = _flags(fp, zb, theta, ci, ident, chi2, dof, known, fitted)
+    warnings = [f"{len(ident.correlated)} pair(s) of parameters correlated above {CORRELATED} ("
+                + ", ".join(f"{a} ~ {b} {r:+.4f}" for a, b, r in ident.correlated[:3]) + (", ..." if len(ident.correlated) > 3 else "")
+                + "): the data determine mainly their combinations; the intervals of each (a linearisation along a narrow valley "
+                "of the cost) may be optimistic; fix one, or add data that separates them"] if ident.correlated else []
     return FitResult(fitted, params, fp, theta, fp.values(params), se, ci, corr, cov, 0.5 * chi2, chi2, dof, known, it, converged,
-                     message, history, pieces, ident, cost, time.perf_counter() - t_start, method)
+                     message, history, pieces, ident, cost, time.perf_counter() - t_start, method, flags, warnings,
+                     {getattr(e, "name", type(e).__name__): noise_scales(e) for e in experiments})
+
+
+def noise_scales(experiment) -> dict:
+    """``{quantity: (noise per residual [SI], SI unit)}`` of an experiment, in the order of its
+    residual vector: what its residuals are divided by (static curves and time histories by
+    output, frequency responses as log magnitude and phase); empty for one that does not say."""
+    e = experiment
+    units_of = dict(getattr(getattr(e, "system", None), "output_units", {}) or {})
+    if hasattr(e, "noise_mag"):
+        n = int(np.size(e.freq_Hz))
+        return {"log magnitude": (np.broadcast_to(np.asarray(e.noise_mag, float), (n,)), "1"),
+                "phase": (np.broadcast_to(np.asarray(e.noise_phase, float), (n,)), "rad")}
+    noise = getattr(e, "noise", None)
+    if isinstance(noise, Mapping):
+        return {k: (np.broadcast_to(np.asarray(noise[k], float), (int(np.size(v)),)), units_of.get(k, "")) for k, v in e.measured.items()}
+    if noise is not None and hasattr(e, "output"):
+        return {e.output: (np.broadcast_to(np.asarray(noise, float), (e.size,)), units_of.get(e.output, ""))}
+    return {}
+
+
+def chi2_plausible(chi2: float, dof: int) -> bool:
+    """Whether ``chi2`` on ``dof`` degrees of freedom is what noise of the stated level gives:
+    within 5 standard deviations of chi2/dof = 1 (``sqrt(2/dof)`` each), and never more than
+    1.5 or less than 0.1 (a model error that large is visible on the plot at any dof)."""
+    r = chi2 / max(dof, 1)
+    return 0.1 <= r <= 1.0 + max(0.5, 5.0 * math.sqrt(2.0 / max(dof, 1)))
+
+
+def _flags(fp, z, theta, ci, ident, chi2, dof, known, fitted) -> list:
+    """What makes a fit's result untrustworthy even when the optimiser stopped: a parameter
+    on its bound, an interval of no width, a parameter the data cannot determine, a chi2 that
+    the stated noise cannot explain, geometry no valve has. (Parameters correlated above
+    :data:`CORRELATED` are warnings: their intervals may still be narrow.)"""
+    from jaxsv.params.plausibility import implausible
+
+    flags = []
+    at = fp.bound_reached(np.asarray(z))
+    for k, n in enumerate(fp.names):
+        if at[k]:
+            b = fp.lower[k] if at[k] == "lower" else fp.upper[k]
+            flags.append(f"{n} = {theta[k]:.6g} {fp.units[k]} reached its {at[k]} bound {b:.6g}: the data push it beyond; "
+                         "its interval means nothing (widen the bound with --bound if that is physical, or the model lacks an effect)")
+        elif not ci[k, 1] - ci[k, 0] > 1e-6 * abs(theta[k]):
+            flags.append(f"{n}: 95 % interval of zero width [{ci[k, 0]:.6g}, {ci[k, 1]:.6g}] {fp.units[k]}")
+    flags += [f"the data cannot determine {n}" for n in ident.undetermined]
+    if known and not chi2_plausible(chi2, dof):
+        r = chi2 / max(dof, 1)
+        flags.append(f"chi2/dof = {r:.3g} with the stated noise: " + (
+            f"the model misses the data by {math.sqrt(r):.2g} noise sigmas RMS (or the noise is {math.sqrt(r):.2g}x larger than "
+            f"stated); the intervals assume neither and are too narrow by at least {math.sqrt(r):.2g}x" if r > 1 else
+            "the residuals are far below the stated noise (the noise is overstated; the intervals are too wide)"))
+    flags += [f"implausible geometry: {g}" for g in implausible(fitted)]
+    return flags
 
 
 CONVERGED = ("cost change below ftol", "step below xtol", "gradient below gtol", "cost stalled for 5 iterations (noise floor)")
@@ -599,7 +723,11 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
 
 def _first_bad_experiment(experiments, params) -> str:
     for e in experiments:
+        name = getattr(e, "name", type(e).__name__)
+        why = e.failures(params) if hasattr(e, "failures") else ""
+        if why:
+            return f"experiment {name!r}: {why}"
         r = np.asarray(eqx.filter_jit(lambda e, q: e.residuals(q))(e, params))
         if not np.all(np.isfinite(r)):
-            return f"experiment {getattr(e, 'name', type(e).__name__)!r} gives non-finite residuals at {np.count_nonzero(~np.isfinite(r))} of {r.size} points"
+            return f"experiment {name!r} gives non-finite residuals at {np.count_nonzero(~np.isfinite(r))} of {r.size} points"
     return "non-finite Jacobian"

@@ -49,14 +49,32 @@ class FreeParameters(NamedTuple):
         for k, kind in enumerate(self.kind):
             lo, hi, ref, zk = self.lower[k], self.upper[k], self.ref[k], z[k]
             if kind == "loglogistic":
-                out.append(jnp.exp(math.log(lo) + (math.log(hi) - math.log(lo)) * jax.nn.sigmoid(zk)))
+                t = jnp.exp(math.log(lo) + (math.log(hi) - math.log(lo)) * jax.nn.sigmoid(zk))
             elif kind == "logistic":
-                out.append(lo + (hi - lo) * jax.nn.sigmoid(zk))
+                t = lo + (hi - lo) * jax.nn.sigmoid(zk)
             elif kind == "logshift":
-                out.append(lo + (ref - lo) * jnp.exp(zk))
+                t = lo + (ref - lo) * jnp.exp(zk)
             else:
-                out.append(ref + (abs(ref) if ref != 0 else 1.0) * zk)
+                t = ref + (abs(ref) if ref != 0 else 1.0) * zk
+            # at a bound, exp(log hi) or lo + (hi - lo) may round past it (and a parameter set
+            # refuses a value outside its physical range): clip, which leaves the interior alone
+            out.append(jnp.clip(t, lo, hi))
         return jnp.stack(out)
+
+    def bound_reached(self, z, fraction: float = 1e-3) -> list:
+        """Per parameter ``"lower"``, ``"upper"`` or ``None``: whether ``z`` puts it within
+        ``fraction`` of its range (in the transform's own measure: the logistic's argument, or
+        the decades between log-scaled bounds) of a bound."""
+        out = []
+        for k, kind in enumerate(self.kind):
+            f = None
+            if kind in ("loglogistic", "logistic"):
+                f = float(jax.nn.sigmoid(z[k]))
+            elif kind == "logshift":
+                f = float(jnp.exp(z[k]))  # (theta - lo) / (theta_0 - lo): a lower bound only
+                f = f if f < fraction else 0.5
+            out.append(None if f is None else "lower" if f <= fraction else "upper" if f >= 1 - fraction else None)
+        return out
 
     def z(self, theta) -> np.ndarray:
         """Unconstrained coordinates of physical values (inverse of :meth:`theta`)."""

@@ -110,9 +110,11 @@ _AMBIGUOUS = (
      "current or voltage? give its unit (A or V) or name it with --column"),
 )
 _KEY_SEP = re.compile(r"[\s_\-.:]+")
+_PLOT = re.compile(r"^(.*?\S)\s*-\s*plot\s*(\d+)\s*$", re.IGNORECASE)  # LabVIEW: "Current (mA) - Plot 0"
 
 _PREFIX = {"p": 1e-12, "n": 1e-9, "u": 1e-6, "µ": 1e-6, "μ": 1e-6, "m": 1e-3, "k": 1e3, "K": 1e3, "M": 1e6, "G": 1e9}
 _NUMBER = re.compile(r"^([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)([pnuµμmkKMG]?)$")
+_DIGITS = re.compile(r"^[-+]?\d*(?:\.(\d*))?(?:[eE]([-+]?\d+))?$")
 _DECIMAL_COMMA = re.compile(r"^[-+−]?\d*,\d+(?:[eE][-+]?\d+)?[pnuµμmkKMG]?$")
 _MISSING = {"", "-", "--", "n/a", "na", "nan", "null", "none", "#n/a", "#nv", "inf", "-inf", "+inf", "infinity", "-infinity"}
 _COMMENT = ("#", "%", "//")
@@ -134,12 +136,16 @@ class BenchColumn:
     values: np.ndarray
     index: int = 0
     note: str = ""
+    plot: int | None = None  # LabVIEW's "... - Plot N": the plot (curve) the column belongs to
+    resolution: np.ndarray | None = None  # SI value of one unit of each cell's last printed digit (used columns)
 
     def summary(self) -> dict:
         v = self.values[np.isfinite(self.values)]
+        res = None if self.resolution is None or not np.isfinite(self.resolution).any() else self.resolution[np.isfinite(self.resolution)]
         return {"column": self.index, "header": self.header, "quantity": self.quantity, "unit": self.unit,
                 "si_unit": self.si_unit, "min": float(v.min()) if v.size else None,
-                "max": float(v.max()) if v.size else None, "note": self.note}
+                "max": float(v.max()) if v.size else None, "plot": self.plot,
+                "resolution": None if res is None else [float(res.min()), float(res.max())], "note": self.note}
 
 
 @dataclasses.dataclass
@@ -159,14 +165,35 @@ class BenchTable:
     units_row: int | None = None
     cell_text: dict = dataclasses.field(default_factory=dict, repr=False)  # header -> {data index: text} of non-finite cells
 
-    def by_quantity(self, quantity: str) -> BenchColumn | None:
-        hits = [c for c in self.columns.values() if c.quantity == quantity]
+    @property
+    def plots(self) -> list:
+        """The LabVIEW plot numbers of the columns (empty: the file has no "- Plot N" headers)."""
+        return sorted({c.plot for c in self.columns.values() if c.plot is not None})
+
+    def by_quantity(self, quantity: str, plot: int | None = None) -> BenchColumn | None:
+        hits = [c for c in self.columns.values() if c.quantity == quantity and (plot is None or c.plot == plot)]
         return hits[0] if hits else None
 
-    def require(self, quantity: str, what: str) -> BenchColumn:
+    def runs(self, quantities) -> list:
+        """``(label, data-row indices, plot)`` of each run holding every one of ``quantities``:
+        the segments, or in a LabVIEW export with paired X/Y columns per plot each plot that has
+        them, over its rows up to its last filled one (a shorter plot's column ends in blanks)."""
+        if not self.plots:
+            return [(lab, ix, None) for lab, ix in zip(self.segment_labels, self.segments)]
+        out = []
+        for p in self.plots:
+            cols = [self.by_quantity(q, p) for q in quantities]
+            if any(c is None for c in cols):
+                continue
+            filled = np.flatnonzero(np.any([np.isfinite(c.values) for c in cols], axis=0))
+            if filled.size:
+                out.append((f"Plot {p}", np.arange(filled[-1] + 1), p))
+        return out
+
+    def require(self, quantity: str, what: str, plot: int | None = None) -> BenchColumn:
         if quantity not in QUANTITIES:
             raise BenchDataError(f"unknown quantity {quantity!r}; quantities are {', '.join(QUANTITIES)}")
-        col = self.by_quantity(quantity)
+        col = self.by_quantity(quantity, plot)
         if col is None:
             found = ", ".join(f"{c.header!r} = {c.quantity or 'not used'}" + (f" ({c.note})" if c.note else "")
                               for c in self.columns.values())
@@ -181,23 +208,38 @@ class BenchTable:
         row = self.header_row if i is None else int(self.rows[i])
         return f"{self.path}: row {row}, column {col.index} {col.header!r}"
 
-    def reads_as(self) -> list[str]:
-        """What the readers can take from this table."""
+    def uses(self) -> dict:
+        """What each reader makes of this table, by running it (the same checks as a fit's):
+        ``{use: (True, "2 runs") or (False, why not)}`` for every use its columns suggest."""
         q = {c.quantity for c in self.columns.values()}
-        out = []
-        if "time" in q and q - {None, "time", "sweep"}:
-            out.append("time history")
-        if {"frequency", "magnitude", "phase"} <= q:
-            out.append("frequency response")
+        tries = {}
+        if "time" in q:
+            tries["time history"] = lambda: read_time_history(self)
+        if "frequency" in q:
+            tries["frequency response"] = lambda: read_frequency_response(self)
         for x, y in (("current", "flow"), ("current", "load_pressure"), ("current", "leakage"), ("load_pressure", "flow"),
                      ("voltage", "flow"), ("voltage", "load_pressure"), ("voltage", "leakage")):
             if {x, y} <= q:
-                out.append(f"static curve {x} -> {y}")
+                tries[f"static curve {x} -> {y}"] = lambda x=x, y=y: read_static_curve(self, x=x, y=y)
+        out = {}
+        for use, read in tries.items():
+            try:
+                runs = read()
+                out[use] = (True, f"{len(runs)} run{'s' if len(runs) != 1 else ''}: " + ", ".join(
+                    f"{r.label} ({np.size(getattr(r, 'time', getattr(r, 'x', getattr(r, 'freq_Hz', None))))} points)" for r in runs))
+            except BenchDataError as e:
+                out[use] = (False, str(e))
         return out
+
+    def reads_as(self) -> list[str]:
+        """What the readers can take from this table (those of :meth:`uses` that read)."""
+        return [use for use, (ok, _) in self.uses().items() if ok]
 
     def describe(self) -> dict:
         """What ``jaxsv inspect`` shows: delimiter, header row, columns with quantity, units and
-        SI range, data rows and segments, and what the file reads as."""
+        SI range, data rows and segments, and what the file reads as and cannot be read as (with
+        the reason the reader gives)."""
+        uses = self.uses()
         return {
             "file": self.path,
             "delimiter": _DELIMITER_NAMES.get(self.delimiter, repr(self.delimiter)),
@@ -208,7 +250,10 @@ class BenchTable:
             "segments": [{"label": lab, "rows": int(len(ix)), "first_row": int(self.rows[ix[0]]), "last_row": int(self.rows[ix[-1]])}
                          for lab, ix in zip(self.segment_labels, self.segments)],
             "columns": [c.summary() for c in self.columns.values()],
-            "reads_as": self.reads_as(),
+            "plots": self.plots,
+            "reads_as": [use for use, (ok, _) in uses.items() if ok],
+            "runs": {use: text for use, (ok, text) in uses.items() if ok},
+            "cannot_read_as": {use: why for use, (ok, why) in uses.items() if not ok},
         }
 
 
@@ -261,6 +306,33 @@ def _parse_cell(cell: str, decimal_comma: bool) -> float:
     if not m:
         raise ValueError(s)
     return float(m.group(1)) * (_PREFIX[m.group(2)] if m.group(2) else 1.0)
+
+
+def _cell_format(cell: str, decimal_comma: bool) -> tuple[bool, float]:
+    """``(whether the number carries an SI-prefix suffix, the value of one unit of its last
+    printed digit including that prefix)`` of a cell that parses: ``"25.1m" -> (True, 1e-4)``,
+    ``"2.50" -> (False, 0.01)``, ``"1.5e-3" -> (False, 1e-4)``, ``"100" -> (False, 1)``."""
+    s = cell.strip().strip('"').strip().replace("−", "-").replace(" ", "").replace("\u00a0", "").replace("\u202f", "")
+    if decimal_comma:
+        s = s.replace(",", ".")
+    m = _NUMBER.match(s)
+    if not m:
+        return False, math.nan
+    d = _DIGITS.match(m.group(1))
+    decimals = len(d.group(1) or "") if d else 0
+    exponent = int(d.group(2)) if d and d.group(2) else 0
+    return bool(m.group(2)), 10.0 ** (exponent - decimals) * (_PREFIX[m.group(2)] if m.group(2) else 1.0)
+
+
+def _unprefixed(unit: str) -> str | None:
+    """The unit without its SI prefix (``"mA" -> "A"``, ``"kPa" -> "Pa"``), or None for a unit
+    without one (``"L/min"``, ``"min"``, ``"psi"``)."""
+    u = unit.strip()
+    for p in sorted(_PREFIX, key=len, reverse=True):
+        rest = u[len(p):]
+        if u.startswith(p) and rest and U.is_known(rest) and U.is_known(u) and U.si_unit(rest) == U.si_unit(u):
+            return rest
+    return None
 
 
 def _is_number(cell: str, decimal_comma: bool) -> bool:
@@ -429,8 +501,9 @@ def read_table(path, *, units: Mapping[str, str] | None = None, columns: Mapping
         units_row = data_ix[0] + 1
         unit_cells = [_strip_brackets(c) for c in (cells + [""] * ncol)[:ncol]]
 
-    # column meaning
-    readings = [_readings(h) for h in headers]
+    # column meaning ("Current (mA) - Plot 0": the plot number apart, the rest read as any header)
+    plot_of = [int(m.group(2)) if (m := _PLOT.match(h)) else None for h in headers]
+    readings = [_readings(_PLOT.match(h).group(1) if p is not None else h) for h, p in zip(headers, plot_of)]
     names_of = [{n for n, _ in r} for r in readings]
 
     def find(key: str, what: str) -> int:
@@ -454,17 +527,18 @@ def read_table(path, *, units: Mapping[str, str] | None = None, columns: Mapping
         override[find(h, _opt("--unit", f"{h}={u}"))] = u.strip()
 
     meta = []  # (header, name, quantity, unit, si, note)
-    taken = {q: headers[k] for k, q in mapped.items()}
+    taken = {q if plot_of[k] is None else (q, plot_of[k]): headers[k] for k, q in mapped.items()}
     for k, h in enumerate(headers):
         ov = override.get(k)
         if ov is None and unit_cells[k] and not any(u for _, u in readings[k][:-1]):
             ov = unit_cells[k]  # the units row supplies units the header does not give
         name, unit, q, note = _choose(readings[k], ov, mapped.get(k))
         here = f"{path}: row {units_row if ov is not None and k not in override and units_row else header_row}, column {k + 1} {h!r}"
-        if q is not None and k not in mapped and q in taken:
-            note, q = f"a second {q} column ({taken[q]!r} is used)", None
+        key = q if plot_of[k] is None else (q, plot_of[k])
+        if q is not None and k not in mapped and key in taken:
+            note, q = f"a second {q} column ({taken[key]!r} is used)", None
         if q is not None:
-            taken.setdefault(q, h)
+            taken.setdefault(key, h)
         if unit is None:
             if q in (None, "sweep", "coherence", "amplitude"):
                 unit = "1"
@@ -491,6 +565,10 @@ def read_table(path, *, units: Mapping[str, str] | None = None, columns: Mapping
     # data rows and segments
     rows, values, block_of_row, labels_text = [], [], [], []
     nonfinite: dict[int, dict[int, str]] = {}
+    prefixed = np.zeros(len(meta), int)  # cells with an SI-prefix suffix, per column
+    nonzero = np.zeros(len(meta), int)  # finite non-zero cells, per column
+    resolution = [[] for _ in meta]
+    first_prefixed: list[str | None] = [None] * len(meta)
     block, started, titles = 0, False, {}
     header_cf = [c.casefold() for c in raw_header]
     sweep_k = next((k for k, m in enumerate(meta) if m[2] == "sweep"), None)
@@ -535,6 +613,13 @@ def read_table(path, *, units: Mapping[str, str] | None = None, columns: Mapping
                 v = math.nan  # text in a column no reader uses, or a run label
             if q is not None and not math.isfinite(v):
                 nonfinite.setdefault(k, {})[len(rows)] = cell
+            if q is not None and q != "sweep":
+                has_prefix, r = _cell_format(cell, decimal_comma) if math.isfinite(v) else (False, math.nan)
+                prefixed[k] += has_prefix
+                nonzero[k] += bool(math.isfinite(v) and v != 0.0)
+                if has_prefix and first_prefixed[k] is None:
+                    first_prefixed[k] = cell.strip()
+                resolution[k].append(r)
             row.append(v)
         rows.append(n)
         values.append(row)
@@ -548,8 +633,30 @@ def read_table(path, *, units: Mapping[str, str] | None = None, columns: Mapping
     cols = {}
     for k, (h, name, q, unit, si, note) in enumerate(meta):
         v = arr[:, k]
+        base = _unprefixed(unit) if prefixed[k] and k not in override and si != "?" else None
+        if base is not None and prefixed[k] < nonzero[k]:
+            # some cells plain, some prefixed: not LabVIEW's engineering format (which prefixes
+            # every value below 1), so the prefixes multiply the header's unit; say so
+            note = "; ".join(x for x in (note, (
+                f"{prefixed[k]} of {nonzero[k]} cells carry an SI prefix (e.g. {first_prefixed[k]!r}), read as multiples of the "
+                f"header's {unit}; if they are in {base}, give {_opt('--unit', h + '=' + base)}")) if x)
+            base = None
+        if base is not None:
+            # "25.1m" under "Current (mA)": LabVIEW's engineering format writes the value in the
+            # base unit with its own prefix (25.1m A = 25.1 mA); taking the header's mA as well
+            # would make it 25.1 uA, 1000x off. Say which reading was taken and how to get the other.
+            first = first_prefixed[k]
+            note = "; ".join(x for x in (note, (
+                f"cells in engineering notation (e.g. {first!r}) read in {base}, the unit of that notation, not in the header's "
+                f"{unit} ({first} {base} rather than {first} {unit}, {U.to_si(1.0, base) / U.to_si(1.0, unit):g}x apart); if they "
+                f"are in {unit}, give {_opt('--unit', h + '=' + unit)}")) if x)
+            unit = base
         conv = np.full_like(v, np.nan) if si == "?" else np.asarray(U.to_si(v, unit), dtype=float)
-        cols[h] = BenchColumn(h, name, q, unit, si, conv, k + 1, note)
+        res = None
+        if resolution[k]:
+            r = np.asarray(resolution[k], dtype=float)
+            res = np.abs(np.asarray(U.to_si(r, unit), dtype=float) - np.asarray(U.to_si(0.0 * r, unit), dtype=float))
+        cols[h] = BenchColumn(h, name, q, unit, si, conv, k + 1, note, plot_of[k], res)
     cell_text = {meta[k][0]: d for k, d in nonfinite.items()}
     table = BenchTable(path, delim, decimal_comma, cols, np.array(rows), [], [], header_row, units_row, cell_text)
     table.segments, table.segment_labels = _segments(table, np.array(block_of_row), labels_text, sweep_k is not None, titles)
@@ -664,30 +771,44 @@ class StaticCurve:
     y: np.ndarray
     label: str
     source: str
+    y_resolution: np.ndarray | None = None  # SI value of one unit of each y cell's last printed digit
+
+    def noise_estimate(self) -> np.ndarray:
+        """Per-point noise standard deviation of ``y`` [SI] for a file that does not give one:
+        white noise from the second differences (:func:`identification.experiments.noise_from_differences`)
+        with each cell's quantisation as a floor, ``resolution / sqrt(12)`` (a uniform rounding
+        error), so that a bench printing 0.1 GPM steps above 1 GPM and 0.01 GPM below weighs its
+        coarse points less, and quantised data never give a noise of zero."""
+        from .experiments import noise_from_differences
+
+        white = noise_from_differences(self.y)
+        quantum = 0.0 if self.y_resolution is None else np.nan_to_num(self.y_resolution) / math.sqrt(12.0)
+        return np.sqrt(white**2 + np.square(quantum)) * np.ones_like(self.y)
 
 
 def read_time_history(path, *, units=None, columns=None, min_points: int = 10) -> list[TimeHistory]:
     """Time histories (one per segment); needs a time column (strictly increasing in each
     segment) and at least one other recognised signal; every recognised column must be filled."""
-    t = read_table(path, units=units, columns=columns)
+    t = path if isinstance(path, BenchTable) else read_table(path, units=units, columns=columns)
     tc = t.require("time", "a time history")
     others = [c for c in t.columns.values() if c.quantity not in (None, "time", "sweep")]
     if not others:
         raise BenchDataError(f"{t.path}: row {t.header_row}: no signal besides time is recognised; name columns with "
                              f"--column QUANTITY=HEADER")
     out = []
-    for lab, ix in zip(t.segment_labels, t.segments):
+    for lab, ix, plot in t.runs(("time",)):
+        tc = t.require("time", "a time history", plot)
         time = _finite(t, tc, ix)
         _enough(t, tc, ix, lab, min_points, "a time history")
         _increasing(t, tc, ix, time, "sort the rows, or separate the runs with a blank line")
-        out.append(TimeHistory(time, {c.quantity: _finite(t, c, ix) for c in others}, lab, t.path))
+        out.append(TimeHistory(time, {c.quantity: _finite(t, c, ix) for c in others if plot is None or c.plot == plot}, lab, t.path))
     return out
 
 
 def read_frequency_response(path, *, units=None, columns=None, min_points: int = 3) -> list[FrequencyResponseData]:
     """Frequency responses (one per sweep); frequency strictly increasing or strictly
     decreasing in each sweep, magnitude in dB or as a ratio, phase in deg/rad."""
-    t = read_table(path, units=units, columns=columns)
+    t = path if isinstance(path, BenchTable) else read_table(path, units=units, columns=columns)
     fc = t.require("frequency", "a frequency response")
     mc = t.require("magnitude", "a frequency response")
     pc = t.require("phase", "a frequency response")
@@ -730,14 +851,15 @@ def read_static_curve(path, *, x: str = "current", y: str = "flow", units=None, 
     for q in (x, y):
         if q not in QUANTITIES:
             raise BenchDataError(f"unknown quantity {q!r} for a static curve; quantities are {', '.join(QUANTITIES)}")
-    t = read_table(path, units=units, columns=columns)
+    t = path if isinstance(path, BenchTable) else read_table(path, units=units, columns=columns)
     what = f"a static curve {x} -> {y}"
-    xc, yc = t.require(x, what), t.require(y, what)
+    t.require(x, what), t.require(y, what)
     out = []
-    for lab, ix in zip(t.segment_labels, t.segments):
+    for lab, ix, plot in t.runs((x, y)):
+        xc, yc = t.require(x, what, plot), t.require(y, what, plot)
         xv = _finite(t, xc, ix)
         _enough(t, xc, ix, lab, min_points, "a static curve")
-        out.append(StaticCurve(x, xv, y, _finite(t, yc, ix), lab, t.path))
+        out.append(StaticCurve(x, xv, y, _finite(t, yc, ix), lab, t.path, None if yc.resolution is None else yc.resolution[ix]))
     return out
 
 

@@ -2,6 +2,7 @@
 pool), steady states that do not converge, and the small dense solve that replaces LAPACK in
 the steady-state Newton iterations."""
 
+import json
 import subprocess
 import sys
 import textwrap
@@ -112,26 +113,58 @@ def test_static_experiment_solves_each_distinct_current_once_and_refuses_non_con
         fit(moog31, [e], ["ports.w"], max_iterations=2)
 
 
-def _write_export(path, n):
-    """A LabVIEW-style export of a slow current sweep, +-6 mA up and down, ``n`` rows, currents
-    in amperes with 3 significant digits as LabVIEW's engineering format prints them."""
-    t = np.linspace(0.0, 1.0, n)
-    i = 6e-3 * np.sin(2 * np.pi * t)
-    q = 2.03 * i * 1e3 + np.random.default_rng(0).normal(0.0, 0.05, n)  # L/min, about moog31's gain
-    rows = "\n".join(f"{a * 1e3:.2f}m\t{b:.2f}" for a, b in zip(i, q))
-    path.write_text("Current (A)\tFlow (L/min)\n" + rows + "\n")
+def _eng(v):
+    """LabVIEW's engineering format, 3 significant digits: 0.00512 -> '5.12m', -6.1e-4 -> '-610u'."""
+    if v == 0:
+        return "0"
+    for prefix, f in (("", 1.0), ("m", 1e-3), ("u", 1e-6)):
+        if abs(v) >= f:
+            return f"{v / f:.3g}{prefix}"
+    return f"{v / 1e-9:.3g}n"
 
 
-def test_a_52000_row_static_fit_finishes(tmp_path):
-    """The fit of a whole bench file (52,000 rows, 1,201 distinct currents) finishes, in a
-    subprocess under a timeout (it used to deadlock)."""
+def write_labview_export(path, n, gain=2.03, plots=1, seed=0):
+    """A LabVIEW-style export of ``n`` rows of a slow +-6 mA current sweep up and down, in
+    paired X/Y columns for each of ``plots`` plots: currents in amperes in engineering
+    notation under a header that says mA, flows in GPM printed to 0.1 GPM above 1 GPM and to
+    0.01 GPM below (the bench's range-dependent resolution), flow gain ``gain`` [L/min/mA]
+    (moog31's: 2.03) with 0.02 GPM of noise."""
+    rng = np.random.default_rng(seed)
+    i = 6e-3 * np.sin(np.linspace(-np.pi / 2, 1.5 * np.pi, n))
+    cols, header = [], []
+    for p in range(plots):
+        q = (gain * i * 1e3 + rng.normal(0.0, 0.02 * 3.785, n)) / 3.785411784  # GPM
+        cols += [[_eng(round(v, 9)) for v in i], [f"{v:.1f}" if abs(v) >= 1 else f"{v:.2f}" for v in q]]
+        header += [f"Current (mA) - Plot {p}", f"Flow (GPM) - Plot {p}"]
+    path.write_text("\t".join(header) + "\n" + "\n".join("\t".join(r) for r in zip(*cols)) + "\n")
+
+
+def test_a_52000_row_labview_export_fits_to_the_end_and_reports_what_it_did(tmp_path):
+    """The fit of a whole LabVIEW export (52,000 rows) finishes, in a subprocess
+    under a timeout (it used to deadlock); a parameter held by a bound below what the data want
+    gives exit status 3 with every file written and the problem named; the report keeps the
+    command, the noise derived from the printed resolution, and physical residuals."""
     data = tmp_path / "flow.txt"
-    _write_export(data, 52000)
+    write_labview_export(data, 52000, gain=3.2)  # wants ports.w = 3.2 / 2.03 x 11.9 mm = 19 mm
+    out = tmp_path / "fit"
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "jaxsv.cli", "fit", str(data), "--kind", "static", "--free", "ports.w",
-                          "--noise", "flow=0.05L/min", "--max-iterations", "3", "--quiet", "--out", str(tmp_path / "fit")],
+    run = subprocess.run([sys.executable, "-m", "jaxsv.cli", "fit", str(data), "--kind", "static", "--free", "ports.w",
+                          "--bound", "ports.w=0.005:0.015", "--max-iterations", "8", "--quiet", "--out", str(out)],
                          capture_output=True, text=True, timeout=400)
     seconds = time.perf_counter() - t0
-    assert out.returncode in (0, 1, 3), out.stderr
-    assert "52000 residuals" in out.stderr and (tmp_path / "fit" / "report.json").exists(), out.stderr
+    assert run.returncode == 3, run.stderr
+    assert "52000 residuals" in run.stderr and "reached its upper bound 0.015" in run.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["fit.png", "fitted.toml", "report.json", "report.txt"]
+    text = (out / "report.txt").read_text()
+    assert text.startswith("jaxsv fit ") and "--bound ports.w=0.005:0.015" in text.splitlines()[0]
+    assert "NOT a trustworthy fit" in text and "PROBLEM: ports.w = 0.015 m reached its upper bound" in text
+    assert "every free parameter is determined" not in text and "the data cannot determine: ports.w" in text
+    # noise from the printed resolution: 0.1 GPM / sqrt(12) above 1 GPM, 0.01 GPM / sqrt(12) below, in L/min
+    assert "noise of Q_L in flow.txt [Plot 0]: 0.01093 to 0.1093 L/min (per point)" in text, text
+    report = json.loads((out / "report.json").read_text())
+    assert set(report["residual_rms_physical"]) == {"flow.txt [Plot 0]"}
+    assert report["residual_rms_physical"]["flow.txt [Plot 0]"]["Q_L"]["unit"] == "L/min" and report["trustworthy"] is False
+    sources = jaxsv.read_param_file(out / "fitted.toml").sources
+    assert sources["spool.d_spool"] == jaxsv.read_param_file("moog31").sources["spool.d_spool"] != ""
+    assert sources["ports.w"].startswith("fitted: 0.015") and "PROBLEM" in sources["ports.w"]
     assert seconds < 400

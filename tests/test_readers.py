@@ -299,9 +299,12 @@ def test_describe(tmp_path):
     assert d["segments"] == [{"label": "1", "rows": 2, "first_row": 3, "last_row": 4},
                              {"label": "2", "rows": 2, "first_row": 6, "last_row": 7}]
     assert d["columns"][0] == {"column": 1, "header": "Time (ms)", "quantity": "time", "unit": "ms", "si_unit": "s",
-                               "min": 0.0, "max": 0.003, "note": ""}
+                               "min": 0.0, "max": 0.003, "plot": None, "resolution": [1e-3, 1e-3], "note": ""}
     assert d["columns"][2]["quantity"] is None and d["columns"][2]["min"] == pytest.approx(2e-3)
-    assert d["reads_as"] == ["time history"]
+    # two runs of 2 rows: the columns suggest a time history, the reader refuses it, and so does describe()
+    assert d["reads_as"] == [] and d["plots"] == []
+    assert d["cannot_read_as"] == {"time history": f"{p}: rows 3-4, column 1 'Time (ms)': 2 points in segment '1'; "
+                                                   "a time history needs at least 10"}
     json.dumps(d)
 
 
@@ -448,11 +451,14 @@ def test_inspect_table(tmp_path, capsys):
     assert out[0] == f"{p}: semicolon-separated, decimal commas, header at row 1, 4 data rows"
     assert out[2].split() == ["1", "Time", "(ms)", "time", "ms", "s", "0", "0.003"]
     assert out[3].split() == ["2", "Ch1", "current", "mA", "A", "0.0015", "0.003"]
-    assert out[4].split() == ["3", "Spool", "pos", "(um)", "spool_position", "um", "m", "2.51e-08", "2.8e-05"]
+    assert out[4].split()[:9] == ["3", "Spool", "pos", "(um)", "spool_position", "um", "m", "2.51e-08", "2.8e-05"]
+    assert out[4].endswith("1 of 4 cells carry an SI prefix (e.g. '25,1m'), read as multiples of the header's um; "
+                           "if they are in m, give --unit 'Spool pos (um)=m'")
     assert out[5].split() == ["4", "P_A", "psi", "pressure_A", "psi", "Pa", f"{1000 * PSI:.6g}", f"{3000 * PSI:.6g}"]
     assert out[6].split() == ["5", "Remark", "(not", "used)", "1", "1", "-", "-"]
     assert out[7] == "  2 segment(s): 1: rows 2-3 (2); 2: rows 5-6 (2)"
-    assert out[8] == "  reads as: time history"
+    assert out[8] == "  reads as: nothing (see below)"  # two runs of 2 rows: too short for the time-history reader
+    assert out[9] == f"  cannot be read as time history: {p}: rows 2-3, column 1 'Time (ms)': 2 points in segment '1'; a time history needs at least 10"
     assert sorted(tmp_path.iterdir()) == [tmp_path / "bench.csv"]
 
 

@@ -12,6 +12,7 @@ from jaxsv.cli.common import EXIT_FAILED, InputError, add_params_and_faults, add
 from .inspect import pairs
 
 KINDS = ("step", "sweep", "bode", "static")
+EXIT_UNTRUSTWORTHY = 3  # converged, files written, but a bound, correlation, chi2 or geometry says the result is nonsense
 OUT_FILES = ("fitted.toml", "report.txt", "report.json", "fit.png")
 
 _EPILOG = """\
@@ -32,7 +33,10 @@ examples:
 
 writes into --out: fitted.toml (the parameter set with the fitted values and their intervals
 as sources; reload it with --params), report.txt, report.json and fit.png (fitted vs measured).
-Exit status 1 when the fit does not converge (the files are still written)."""
+Exit status 1 when the fit does not converge, 3 when it converged but its report names a
+problem (a parameter on its bound or undetermined, an interval of zero width, chi2/dof that the
+stated noise cannot explain, implausible geometry; with --strict also parameters correlated
+above 0.99); the files are written in every case."""
 
 
 def add_parser(sub) -> dict:
@@ -59,6 +63,8 @@ def add_parser(sub) -> dict:
     f.add_argument("--out", type=Path, default=Path("fit"), metavar="DIR", help=f"folder for {', '.join(OUT_FILES)} [fit]")
     f.add_argument("--overwrite", action="store_true", help="replace files already in --out")
     f.add_argument("--quiet", action="store_true", help="no per-iteration progress")
+    f.add_argument("--strict", action="store_true",
+                   help="exit status 3 also for the report's warnings (parameters correlated above 0.99)")
     return {"fit": run_fit}
 
 
@@ -156,13 +162,28 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
             if y not in OUTPUT_OF or OUTPUT_OF[y] not in system.output_units:
                 raise InputError(f"--curve {a.curve}: the system has no output for {y!r}")
             for c in read_static_curve(path, x=x, y=y, **kw):
-                from ..experiments import noise_from_differences
-
                 known &= y in noise
-                sigma = noise[y][0] if y in noise else noise_from_differences(c.y)
+                sigma = noise[y][0] if y in noise else c.noise_estimate()
                 experiments.append(StaticCurveExperiment(system, drive, OUTPUT_OF[y], jnp.asarray(c.x), jnp.asarray(c.y),
                                                          jnp.asarray(sigma), name=f"{Path(path).name} [{c.label}]"))
     return experiments, known
+
+
+def _command(a) -> str:
+    """The command line of this run, every option spelt out (defaults included)."""
+    import shlex
+
+    words = ["jaxsv", "fit", *map(str, a.data)]
+    for key, value in vars(a).items():
+        if key in ("data", "command") or callable(value) or value is None or value is False or value == []:
+            continue
+        flag = "--" + key.replace("_", "-")
+        if value is True:
+            words.append(flag)
+        else:
+            for v in value if isinstance(value, list) else [value]:
+                words += [flag, str(v)]
+    return " ".join(shlex.quote(w) for w in words)
 
 
 def run_fit(a) -> int:
@@ -193,10 +214,14 @@ def run_fit(a) -> int:
     except FitError as e:
         print(f"jaxsv: error: {e}", file=sys.stderr)
         return EXIT_FAILED
+    from jaxsv.params import read_param_file
+
     sources = ", ".join(a.data)
-    res.save(paths[0], description=f"fitted to {sources} by jaxsv fit ({a.kind}, {a.method})", overwrite=a.overwrite)
+    command = _command(a)
+    res.save(paths[0], description=f"fitted to {sources} by: {command}", overwrite=a.overwrite,
+             sources=read_param_file(a.params).sources)
     report = res.report()
-    paths[1].write_text(f"jaxsv fit {' '.join(a.data)} --kind {a.kind} --params {a.params}\n\n{report}\n")
+    paths[1].write_text(f"{command}\n\n{report}\n")
     res.save_json(paths[2], overwrite=a.overwrite)
     plot_fit(res.params, experiments, paths[3], overwrite=a.overwrite,
              title=f"jaxsv fit ({res.method}): chi2/dof = {res.chi2 / max(res.dof, 1):.3g}")
@@ -205,4 +230,10 @@ def run_fit(a) -> int:
     if not res.converged:
         print(f"jaxsv: error: the fit did not converge ({res.message}); see {paths[1]}", file=sys.stderr)
         return EXIT_FAILED
+    named = res.flags + (res.warnings if a.strict else [])
+    if named:
+        print(f"jaxsv: warning: the fit stopped, but is not trustworthy ({len(named)} problem(s)):", file=sys.stderr)
+        for f in named:
+            print(f"  {f}", file=sys.stderr)
+        return EXIT_UNTRUSTWORTHY
     return 0

@@ -62,6 +62,12 @@ def run_inspect(a) -> int:
                 f"{c['si_unit']:8s} {lo:>14s} {hi:>14s}")
         print(line + (f"  {c['note']}" if c["note"] else ""))
     segs = d["segments"]
-    print(f"  {len(segs)} segment(s): " + "; ".join(f"{s['label']}: rows {s['first_row']}-{s['last_row']} ({s['rows']})" for s in segs))
-    print("  reads as: " + (", ".join(d["reads_as"]) or "nothing yet (name columns with --column QUANTITY=COLUMN)"))
+    if d["plots"]:
+        print(f"  LabVIEW plots {', '.join(map(str, d['plots']))}: paired columns, one run each")
+    else:
+        print(f"  {len(segs)} segment(s): " + "; ".join(f"{s['label']}: rows {s['first_row']}-{s['last_row']} ({s['rows']})" for s in segs))
+    print("  reads as: " + (", ".join(f"{u} ({d['runs'][u]})" for u in d["reads_as"])
+                            or ("nothing (see below)" if d["cannot_read_as"] else "nothing yet (name columns with --column QUANTITY=COLUMN)")))
+    for use, why in d["cannot_read_as"].items():
+        print(f"  cannot be read as {use}: {why}")
     return 0
