@@ -431,6 +431,9 @@ def fit(
         bad = _first_bad_experiment(experiments, fp.apply(params, jnp.asarray(z0)))
         raise FitError(f"the residuals cannot be evaluated at the starting parameters ({bad}); check the start values, "
                        "the data's units, and that the model simulates these inputs")
+    reversed_ = _opposite(experiments, R[0]) if robust is None else []
+    for line in reversed_:
+        print(f"warning: {line}", file=sys.stderr)
     b = minimise(obj, Z, R, J, method=method, max_iterations=max_iterations, ftol=ftol, xtol=xtol, gtol=gtol,
                  learning_rate=learning_rate, progress=say)
     if not np.isfinite(b.cost[0]) or b.cost[0] > 1e30:
@@ -469,7 +472,7 @@ def fit(
         pieces[getattr(e, "name", type(e).__name__)] = Rb[k0:k0 + e.size]
         k0 += e.size
     converged = bool(done[best]) and message in CONVERGED
-    flags = _flags(fp, zb, theta, ci, ident, chi2, dof, known, fitted)
+    flags = reversed_ + _flags(fp, zb, theta, ci, ident, chi2, dof, known, fitted)
     warnings = [f"{len(ident.correlated)} pair(s) of parameters correlated above {CORRELATED} ("
                 + ", ".join(f"{a} ~ {b} {r:+.4f}" for a, b, r in ident.correlated[:3]) + (", ..." if len(ident.correlated) > 3 else "")
                 + "): the data determine mainly their combinations; the intervals of each (a linearisation along a narrow valley "
@@ -503,6 +506,26 @@ def chi2_plausible(chi2: float, dof: int) -> bool:
     1.5 or less than 0.1 (a model error that large is visible on the plot at any dof)."""
     r = chi2 / max(dof, 1)
     return 0.1 <= r <= 1.0 + max(0.5, 5.0 * math.sqrt(2.0 / max(dof, 1)))
+
+
+def _opposite(experiments, r0) -> list:
+    """A line for each curve (an experiment with measured ``y`` and ``noise``) that the start
+    model runs against: the correlation of the start prediction ``y + r noise`` with ``y``
+    below -0.5, the mark of a reversed polarity of drive or output (a fit then flattens the
+    model, e.g. drives the coil turns to their bound, rather than turn it round)."""
+    out, k0 = [], 0
+    for e in experiments:
+        n = e.size
+        y, noise = getattr(e, "y", None), getattr(e, "noise", None)
+        if y is not None and noise is not None and np.size(y) == n and n > 2:
+            y = np.asarray(y, float)
+            pred = y + r0[k0:k0 + n] * np.broadcast_to(np.asarray(noise, float), (n,))
+            if np.std(pred) > 0 and np.std(y) > 0 and (c := float(np.corrcoef(pred, y)[0, 1])) < -0.5:
+                out.append(f"{getattr(e, 'name', type(e).__name__)}: the model at the start runs opposite to the data "
+                           f"(correlation {c:+.2f}): is the polarity of the drive or of the measured quantity reversed "
+                           "(jaxsv fit --invert QUANTITY)?")
+        k0 += n
+    return out
 
 
 def _flags(fp, z, theta, ci, ident, chi2, dof, known, fitted) -> list:

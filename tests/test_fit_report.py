@@ -92,8 +92,16 @@ def test_implausible_geometry_is_named(moog31):
     assert implausible(moog31) == []
     p = P.replace(P.replace(moog31, "ports.w", 0.05), "pilot.D01", 1.2e-3)
     found = implausible(p)
-    assert any("exceeds the spool circumference" in f and "(4x)" in f for f in found)
-    assert any("pilot.D01 = 1.2 mm is wider than the nozzle" in f for f in found)
+    assert any("exceeds the spool circumference" in f and "(3.98x)" in f for f in found)
+    assert any("pilot.D01 = 1.2 mm is wider than the nozzle pilot.DN1 = 0.35 mm (3.43x)" in f for f in found)
     x, y = _data(0.61 * 0.05, 1e-4)
     res = fit(moog31, [Gain(x, y, 1e-4)], ["ports.w"])
     assert any(f.startswith("implausible geometry: port width") for f in res.flags)
+
+
+def test_data_running_against_the_model_are_named_as_a_reversed_polarity(moog31, capsys):
+    x, y = _data(-0.0119 * 0.61, 1e-4)  # the bench's flow meter wired the other way round
+    res = fit(moog31, [Gain(x, y, 1e-4)], ["ports.w"])
+    assert res.flags[0].startswith("gain: the model at the start runs opposite to the data (correlation -1.00)")
+    assert "--invert QUANTITY" in res.flags[0] and "runs opposite" in capsys.readouterr().err
+    assert not res.trustworthy

@@ -143,13 +143,15 @@ def test_a_52000_row_labview_export_fits_to_the_end_and_reports_what_it_did(tmp_
     """The fit of a whole LabVIEW export (52,000 rows) finishes, in a subprocess
     under a timeout (it used to deadlock); a parameter held by a bound below what the data want
     gives exit status 3 with every file written and the problem named; the report keeps the
-    command, the noise derived from the printed resolution, and physical residuals."""
+    command, the noise derived from the printed resolution, and physical residuals; --invert
+    turns a reversed flow round."""
     data = tmp_path / "flow.txt"
-    write_labview_export(data, 52000, gain=3.2)  # wants ports.w = 3.2 / 2.03 x 11.9 mm = 19 mm
+    # wants ports.w = 3.2 / 2.03 x 11.9 mm = 19 mm; the flow meter is wired the other way round
+    write_labview_export(data, 52000, gain=-3.2)
     out = tmp_path / "fit"
     t0 = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "jaxsv.cli", "fit", str(data), "--kind", "static", "--free", "ports.w",
-                          "--bound", "ports.w=0.005:0.015", "--max-iterations", "8", "--quiet", "--out", str(out)],
+                          "--bound", "ports.w=0.005:0.015", "--invert", "flow", "--max-iterations", "8", "--quiet", "--out", str(out)],
                          capture_output=True, text=True, timeout=400)
     seconds = time.perf_counter() - t0
     assert run.returncode == 3, run.stderr

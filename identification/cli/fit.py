@@ -80,6 +80,10 @@ def add_data_options(p) -> None:
                         "and the intervals are scaled by the residual")
     p.add_argument("--unit", action="append", default=[], metavar="COLUMN=UNIT", help="override or supply a column's unit")
     p.add_argument("--column", action="append", default=[], metavar="QUANTITY=COLUMN", help="say which column holds a quantity")
+    p.add_argument("--invert", action="append", default=[], metavar="QUANTITY",
+                   help="reverse the sign of a quantity's column (a bench wired with the other polarity), e.g. --invert flow")
+    p.add_argument("--tare", action="append", default=[], metavar="QUANTITY=VALUE",
+                   help="subtract a sensor offset from a quantity's column, with its unit: --tare flow=0.2L/min")
 
 
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
@@ -119,6 +123,27 @@ def _bounds(a, free) -> dict:
     return out
 
 
+def _adjustments(a):
+    """``adjust(quantity, values)``: the columns with --invert and --tare applied (SI; the
+    tare is subtracted from the value as read, before the sign is reversed)."""
+    from ..readers import QUANTITIES
+
+    invert = set(getattr(a, "invert", []))
+    tare = {q: parse_value(v, f"--tare {q}") for q, v in pairs(getattr(a, "tare", []), "tare").items()}
+    for q in invert | set(tare):
+        if q not in QUANTITIES:
+            raise InputError(f"--invert/--tare {q!r}: not a quantity; quantities are {', '.join(QUANTITIES)}")
+    for q, (_, unit) in tare.items():
+        if unit and unit != QUANTITIES[q][0]:
+            raise InputError(f"--tare {q}: the unit measures {unit}, not {q.replace('_', ' ')} ({QUANTITIES[q][0]})")
+
+    def adjust(quantity, values):
+        v = values - tare[quantity][0] if quantity in tare else values
+        return -v if quantity in invert else v
+
+    return adjust
+
+
 def build_experiments(a, system, drive, const) -> tuple[list, bool]:
     """The experiments of the files, and whether every noise level was given."""
     import jax.numpy as jnp
@@ -129,11 +154,13 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
 
     noise = _noise(a)
     kw = {"units": pairs(a.unit, "unit", last=True), "columns": pairs(a.column, "column")}
+    adjust = _adjustments(a)
     experiments, known = [], True
     for path in a.data:
         if a.kind == "step":
             quantity_of = {v: k for k, v in OUTPUT_OF.items()}
             for h in read_time_history(path, **kw):
+                h.signals = {q: adjust(q, v) for q, v in h.signals.items()}
                 e = TimeDomain.from_history(system, h, noise={q: v for q, (v, _) in noise.items()})
                 known &= all(quantity_of[k] in noise for k in e.measured)
                 experiments.append(e)
@@ -162,6 +189,7 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
             if y not in OUTPUT_OF or OUTPUT_OF[y] not in system.output_units:
                 raise InputError(f"--curve {a.curve}: the system has no output for {y!r}")
             for c in read_static_curve(path, x=x, y=y, **kw):
+                c.x, c.y = adjust(x, c.x), adjust(y, c.y)
                 known &= y in noise
                 sigma = noise[y][0] if y in noise else c.noise_estimate()
                 experiments.append(StaticCurveExperiment(system, drive, OUTPUT_OF[y], jnp.asarray(c.x), jnp.asarray(c.y),

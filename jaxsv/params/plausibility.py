@@ -31,7 +31,7 @@ def implausible(params) -> list[str]:
     if w is not None and d is not None and np.any(w > math.pi * d):
         # Merritt sec. 5.2: a full-periphery port is at most the spool circumference wide
         out.append(f"port width ports.w = {float(np.max(w)) * 1e3:.3g} mm exceeds the spool circumference pi d_spool = "
-                   f"{math.pi * float(np.max(d)) * 1e3:.3g} mm ({float(np.max(w / (math.pi * d))):.2g}x)")
+                   f"{math.pi * float(np.max(d)) * 1e3:.3g} mm ({float(np.max(w / (math.pi * d))):.3g}x)")
     xf = _get(params, "pilot.xf0")
     for side in ("1", "2"):
         d0, dn = _get(params, f"pilot.D0{side}"), _get(params, f"pilot.DN{side}")
@@ -39,7 +39,7 @@ def implausible(params) -> list[str]:
             # the upstream orifice and the nozzle's curtain split the supply pressure (seed 000
             # eq. 3-4); an orifice wider than the nozzle bore puts the pilot pressure near supply
             out.append(f"upstream orifice pilot.D0{side} = {float(np.max(d0)) * 1e3:.3g} mm is wider than the nozzle "
-                       f"pilot.DN{side} = {float(np.max(dn)) * 1e3:.3g} mm ({float(np.max(d0 / dn)):.2g}x)")
+                       f"pilot.DN{side} = {float(np.max(dn)) * 1e3:.3g} mm ({float(np.max(d0 / dn)):.3g}x)")
         if xf is not None and dn is not None and np.any(xf > dn / 4):
             # curtain area pi DN xf0 beyond the bore area pi DN^2 / 4: the bore, not the flapper, meters
             out.append(f"null gap pilot.xf0 = {float(np.max(xf)) * 1e6:.3g} um exceeds a quarter of the nozzle diameter "
