@@ -422,6 +422,11 @@ class OutputAliases(System):
             raise ValueError(f"alias name(s) {clash} are already outputs of {type(self.system).__name__}")
 
     @property
+    def valve(self):
+        """The wrapped system's valve part (``None`` if it has none)."""
+        return getattr(self.system, "valve", None)
+
+    @property
     def state_units(self):
         return self.system.state_units
 

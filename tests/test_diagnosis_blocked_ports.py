@@ -53,7 +53,7 @@ def test_the_blocked_port_step_simulates_at_fitting_tolerances_with_right_deriva
 def test_a_solver_failure_in_the_residuals_is_reported_as_the_solvers(blocked, moog31, record):
     starved = dataclasses.replace(record.solver_settings, max_steps=50)
     e = dataclasses.replace(record, settings=starved)
-    with pytest.raises(FitError, match=r"the simulation of .* fails: the solver tsit5 \(rtol 1e-08, atol 1e-10\) stopped at "
+    with pytest.raises(FitError, match=r"its simulation fails: the solver tsit5 \(rtol 1e-08, atol 1e-10\) stopped at "
                                        r"t = [0-9.]+ ms of 6 ms after 50 steps") as info:
         diagnose(blocked, moog31, [e], faults=["nozzle_clog_left"])
     assert "units" not in str(info.value)

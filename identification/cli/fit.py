@@ -26,6 +26,7 @@ from jaxsv.cli.common import (
 from .inspect import pairs
 
 KINDS = ("step", "sweep", "bode", "static")
+EXIT_UNTRUSTWORTHY = 3  # converged, files written, but a bound, correlation, chi2 or geometry says the result is nonsense
 OUT_FILES = ("fitted.toml", "report.txt", "report.json", "fit.png")
 
 _EPILOG = """\
@@ -46,7 +47,10 @@ examples:
 
 writes into --out: fitted.toml (the parameter set with the fitted values and their intervals
 as sources; reload it with --params), report.txt, report.json and fit.png (fitted vs measured).
-Exit status 1 when the fit does not converge (the files are still written)."""
+Exit status 1 when the fit does not converge, 3 when it converged but its report names a
+problem (a parameter on its bound or undetermined, an interval of zero width, chi2/dof that the
+stated noise cannot explain, implausible geometry; with --strict also parameters correlated
+above 0.99); the files are written in every case."""
 
 
 def add_parser(sub) -> dict:
@@ -73,6 +77,8 @@ def add_parser(sub) -> dict:
     f.add_argument("--out", type=Path, default=Path("fit"), metavar="DIR", help=f"folder for {', '.join(OUT_FILES)} [fit]")
     f.add_argument("--overwrite", action="store_true", help="replace files already in --out")
     f.add_argument("--quiet", action="store_true", help="no progress lines (compiling, per iteration) on stderr")
+    f.add_argument("--strict", action="store_true",
+                   help="exit status 3 also for the report's warnings (parameters correlated above 0.99)")
     return {"fit": run_fit}
 
 
@@ -89,6 +95,10 @@ def add_data_options(p) -> None:
                         "and the intervals are scaled by the residual")
     p.add_argument("--unit", action="append", default=[], metavar="COLUMN=UNIT", help="override or supply a column's unit")
     p.add_argument("--column", action="append", default=[], metavar="QUANTITY=COLUMN", help="say which column holds a quantity")
+    p.add_argument("--invert", action="append", default=[], metavar="QUANTITY",
+                   help="reverse the sign of a quantity's column (a bench wired with the other polarity), e.g. --invert flow")
+    p.add_argument("--tare", action="append", default=[], metavar="QUANTITY=VALUE",
+                   help="subtract a sensor offset from a quantity's column, with its unit: --tare flow=0.2L/min")
 
 
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
@@ -158,6 +168,27 @@ def _bounds(a, free) -> dict:
     return out
 
 
+def _adjustments(a):
+    """``adjust(quantity, values)``: the columns with --invert and --tare applied (SI; the
+    tare is subtracted from the value as read, before the sign is reversed)."""
+    from ..readers import QUANTITIES
+
+    invert = set(getattr(a, "invert", []))
+    tare = {q: parse_value(v, f"--tare {q}") for q, v in pairs(getattr(a, "tare", []), "tare").items()}
+    for q in invert | set(tare):
+        if q not in QUANTITIES:
+            raise InputError(f"--invert/--tare {q!r}: not a quantity; quantities are {', '.join(QUANTITIES)}")
+    for q, (_, unit) in tare.items():
+        if unit and unit != QUANTITIES[q][0]:
+            raise InputError(f"--tare {q}: the unit measures {unit}, not {q.replace('_', ' ')} ({QUANTITIES[q][0]})")
+
+    def adjust(quantity, values):
+        v = values - tare[quantity][0] if quantity in tare else values
+        return -v if quantity in invert else v
+
+    return adjust
+
+
 def build_experiments(a, system, drive, const) -> tuple[list, bool]:
     """The experiments of the files, and whether every noise level was given."""
     import jax.numpy as jnp
@@ -169,11 +200,13 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
     noise = check_noise(a.noise)
     used = set()
     kw = {"units": pairs(a.unit, "unit", last=True), "columns": pairs(a.column, "column")}
+    adjust = _adjustments(a)
     experiments, known = [], True
     for path in a.data:
         if a.kind == "step":
             quantity_of = {v: k for k, v in OUTPUT_OF.items()}
             for h in read_time_history(path, **kw):
+                h.signals = {q: adjust(q, v) for q, v in h.signals.items()}
                 e = TimeDomain.from_history(system, h, noise={q: v for q, (v, _) in noise.items()})
                 known &= all(quantity_of[k] in noise for k in e.measured)
                 used |= {quantity_of[k] for k in e.measured}
@@ -204,11 +237,10 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
             if y not in OUTPUT_OF or OUTPUT_OF[y] not in system.output_units:
                 raise InputError(f"--curve {a.curve}: the system has no output for {y!r}")
             for c in read_static_curve(path, x=x, y=y, **kw):
-                from ..experiments import noise_from_differences
-
+                c.x, c.y = adjust(x, c.x), adjust(y, c.y)
                 known &= y in noise
                 used.add(y)
-                sigma = noise[y][0] if y in noise else noise_from_differences(c.y)
+                sigma = noise[y][0] if y in noise else c.noise_estimate()
                 experiments.append(StaticCurveExperiment(system, drive, OUTPUT_OF[y], jnp.asarray(c.x), jnp.asarray(c.y),
                                                          jnp.asarray(sigma), name=f"{Path(path).name} [{c.label}]"))
     unused = sorted(set(noise) - used)
@@ -220,6 +252,23 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
 def bench_error(e) -> InputError:
     """A bench-file error as a command-line message (the option spellings only)."""
     return InputError(re.sub(r" \(columns=\{[^)]*\}\)", "", str(e)))
+
+
+def _command(a) -> str:
+    """The command line of this run, every option spelt out (defaults included)."""
+    import shlex
+
+    words = ["jaxsv", "fit", *map(str, a.data)]
+    for key, value in vars(a).items():
+        if key in ("data", "command") or callable(value) or value is None or value is False or value == []:
+            continue
+        flag = "--" + key.replace("_", "-")
+        if value is True:
+            words.append(flag)
+        else:
+            for v in value if isinstance(value, list) else [value]:
+                words += [flag, str(v)]
+    return " ".join(shlex.quote(w) for w in words)
 
 
 def run_fit(a) -> int:
@@ -254,12 +303,16 @@ def run_fit(a) -> int:
                   max_iterations=a.max_iterations, noise_known=known and a.robust is None, progress=not a.quiet)
     except FitError as e:
         raise Failed(str(e)) from None
+    from jaxsv.params import read_param_file
+
     a.out.mkdir(parents=True, exist_ok=True)
     paths = [check_writable(a.out / n, a.overwrite) for n in OUT_FILES]
     sources = ", ".join(a.data)
-    res.save(paths[0], description=f"fitted to {sources} by jaxsv fit ({a.kind}, {a.method})", overwrite=a.overwrite)
+    command = _command(a)
+    res.save(paths[0], description=f"fitted to {sources} by: {command}", overwrite=a.overwrite,
+             sources=read_param_file(a.params).sources)
     report = res.report()
-    paths[1].write_text(f"jaxsv fit {' '.join(a.data)} --kind {a.kind} --params {a.params}\n\n{report}\n")
+    paths[1].write_text(f"{command}\n\n{report}\n")
     res.save_json(paths[2], overwrite=a.overwrite)
     plot_fit(res.params, experiments, paths[3], overwrite=a.overwrite, start=params,
              title=f"jaxsv fit ({res.method}): chi2/dof = {res.chi2 / max(res.dof, 1):.3g}")
@@ -269,4 +322,11 @@ def run_fit(a) -> int:
         finished()  # the report of a fit that did not converge stays
         print(f"jaxsv: error: the fit did not converge ({res.message}); see {paths[1]}", file=sys.stderr)
         return EXIT_FAILED
+    named = res.flags + (res.warnings if a.strict else [])
+    if named:
+        finished()  # its files stay: they say what is wrong
+        print(f"jaxsv: warning: the fit stopped, but is not trustworthy ({len(named)} problem(s)):", file=sys.stderr)
+        for f in named:
+            print(f"  {f}", file=sys.stderr)
+        return EXIT_UNTRUSTWORTHY
     return 0

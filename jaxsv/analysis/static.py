@@ -193,8 +193,29 @@ def _steady_path(system, params, start: dict, target: dict):
     z, _ = jax.lax.scan(step, z_rest, jnp.asarray(_PATH))
     x = z * scale
     res = jnp.max(jnp.abs(residual(z, target)))
-    ok = jnp.all(jnp.isfinite(x)) & (res < _OK_RESIDUAL)
+    ok = jnp.all(jnp.isfinite(x)) & (res < _OK_RESIDUAL) & physical_pressures(system, x, params)
     return x, system.outputs(0.0, x, target, params), ok
+
+
+def physical_pressures(system, x, params):
+    """Whether every pressure state of ``system`` (unit Pa) at the state ``x`` lies between the
+    lowest return and the highest supply pressure of its valve's circuits (to 0.1 % of their
+    difference): at a steady state every chamber is fed through orifices from a supply and
+    drained to a return, so a Newton solution outside (e.g. 298 bar at a 206 bar supply) is a
+    spurious root of the regularised orifice law, not a steady state. True for a system
+    without a valve part or without pressure states."""
+    from ..parts import circuit_contexts
+
+    valve = getattr(system, "valve", None)
+    idx = [i for i, u in enumerate(system.state_units.values()) if u == "Pa"]
+    if valve is None or not idx:
+        return jnp.asarray(True)
+    ctx = list(circuit_contexts(valve, params).values())
+    lo = jnp.min(jnp.stack([jnp.asarray(c.Pr) for c in ctx]))
+    hi = jnp.max(jnp.stack([jnp.asarray(c.Ps) for c in ctx]))
+    tol = 1e-3 * (hi - lo)
+    p = x[..., jnp.asarray(idx)]
+    return jnp.all((p >= lo - tol) & (p <= hi + tol), axis=-1)
 
 
 @eqx.filter_jit
