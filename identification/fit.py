@@ -53,7 +53,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxsv.io import to_display
+from jaxsv.io import bench_unit, in_bench_unit, to_display
 
 from .free import FreeParameters, free_parameters
 
@@ -227,11 +227,17 @@ class FitResult:
         return dict(zip(self.free.names, self.estimates))
 
     def table(self) -> str:
+        """The estimates in the units of a bench sheet (um, mm, MPa, mA; :func:`jaxsv.io.bench_unit`)."""
         lines = [f"{'parameter':28s} {'start':>12s} {'estimate':>12s} {'std error':>11s} {'rel.':>7s}  95 % interval [unit]"]
         for k, n in enumerate(self.free.names):
             rel = self.std_errors[k] / abs(self.estimates[k]) if self.estimates[k] else np.inf
-            lines.append(f"{n:28s} {self.start_values[k]:12.6g} {self.estimates[k]:12.6g} {self.std_errors[k]:11.3g} "
-                         f"{100 * rel:6.2f}%  [{self.ci95[k, 0]:.6g}, {self.ci95[k, 1]:.6g}] {self.free.units[k]}")
+            si = self.free.units[k]
+            unit = bench_unit(si, float(self.estimates[k]))
+            shown = lambda v: in_bench_unit(float(v), si, unit)
+            # a standard error is a difference: the unit's offset (K -> degC) must not enter it
+            se = shown(self.std_errors[k]) - shown(0.0)
+            lines.append(f"{n:28s} {shown(self.start_values[k]):12.6g} {shown(self.estimates[k]):12.6g} {se:11.3g} "
+                         f"{100 * rel:6.2f}%  [{shown(self.ci95[k, 0]):.6g}, {shown(self.ci95[k, 1]):.6g}] {unit}")
         return "\n".join(lines)
 
     def report(self) -> str:

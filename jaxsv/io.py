@@ -14,7 +14,7 @@ import numpy as np
 
 from . import units
 
-__all__ = ["DISPLAY_UNITS", "display_unit", "to_display", "write_csv", "check_writable", "result_columns"]
+__all__ = ["DISPLAY_UNITS", "BENCH_UNITS", "display_unit", "to_display", "bench_unit", "in_bench_unit", "write_csv", "check_writable", "result_columns"]
 
 DISPLAY_UNITS = {
     "A": "mA",
@@ -46,6 +46,27 @@ def to_display(name: str, values, si: str, override: dict | None = None):
     """``(values in display unit, display unit)``."""
     unit = display_unit(name, si, override)
     return units.from_si(np.asarray(values), unit) if unit != si else np.asarray(values), unit
+
+
+BENCH_UNITS = {"m": ("mm", "um"), "Pa": ("MPa",), "K": ("degC",), "m^3/s": ("L/min",), "A": ("mA",), "m^2": ("mm^2",),
+               "m^3": ("cm^3",)}
+"""SI unit -> the bench units a person reads, the first for ordinary values, the second for
+those below a tenth of it (a 29 um flapper gap, not 0.029 mm)."""
+
+
+def bench_unit(si: str, value: float) -> str:
+    """The unit a parameter of SI unit ``si`` and value ``value`` is shown in."""
+    options = BENCH_UNITS.get(si)
+    if not options:
+        return si
+    if len(options) > 1 and value != 0 and abs(float(units.from_si(value, options[0]))) < 0.1:
+        return options[1]
+    return options[0]
+
+
+def in_bench_unit(value: float, si: str, unit: str) -> float:
+    """A parameter value of SI unit ``si`` in ``unit`` (from :func:`bench_unit`; infinities as they are)."""
+    return value if unit == si or not abs(value) < float("inf") else float(units.from_si(value, unit))
 
 
 def check_writable(path, overwrite: bool = False) -> Path:

@@ -105,3 +105,14 @@ def test_data_running_against_the_model_are_named_as_a_reversed_polarity(moog31,
     assert res.flags[0].startswith("gain: the model at the start runs opposite to the data (correlation -1.00)")
     assert "--invert QUANTITY" in res.flags[0] and "runs opposite" in capsys.readouterr().err
     assert not res.trustworthy
+
+
+def test_the_estimates_table_is_in_bench_units(moog31):
+    x, y = _data(0.61 * 0.0125, 1e-5)  # ports.w = 12.5 mm
+    res = fit(moog31, [Gain(x, y, 1e-5)], ["ports.w"])
+    row = next(ln for ln in res.table().splitlines() if ln.startswith("ports.w"))
+    assert row.endswith(" mm")
+    start, estimate, se = (float(v) for v in row.split()[1:4])
+    assert estimate == pytest.approx(1e3 * res.estimates[0], rel=1e-5) and 12.0 < estimate < 13.0
+    assert start == pytest.approx(1e3 * float(P.get(moog31, "ports.w")), rel=1e-5)
+    assert se == pytest.approx(1e3 * res.std_errors[0], rel=1e-2)

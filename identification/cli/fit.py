@@ -11,6 +11,7 @@ from jaxsv.cli.common import (
     EXIT_FAILED,
     Failed,
     InputError,
+    add_conditions,
     add_params_and_faults,
     add_system_options,
     build_system,
@@ -99,6 +100,7 @@ def add_data_options(p) -> None:
                    help="reverse the sign of a quantity's column (a bench wired with the other polarity), e.g. --invert flow")
     p.add_argument("--tare", action="append", default=[], metavar="QUANTITY=VALUE",
                    help="subtract a sensor offset from a quantity's column, with its unit: --tare flow=0.2L/min")
+    add_conditions(p)  # the bench's supply pressure and oil temperature, as in every command
 
 
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")

@@ -34,6 +34,7 @@ def run_faults(a) -> int:
 
 def run_params(a) -> int:
     from .. import available_params, read_param_file
+    from ..io import bench_unit, in_bench_unit
     from ..parameters import table
 
     if a.name is None:
@@ -45,30 +46,6 @@ def run_params(a) -> int:
     print(f"{pf.path}: {pf.meta.get('description', '')} (bench units; files and --bound take SI)")
     for item in table(pf.params):
         unit = bench_unit(item.unit, float(item.value))
-        value, lo, hi = (_shown(v, item.unit, unit) for v in (float(item.value), *item.bounds))
+        value, lo, hi = (in_bench_unit(v, item.unit, unit) for v in (float(item.value), *item.bounds))
         print(f"  {item.name:28s} {value:<12.6g} {unit:11s} [{lo:g}, {hi:g}]  {pf.sources.get(item.name, '')}")
     return 0
-
-
-BENCH_UNITS = {"m": ("mm", "um"), "Pa": ("MPa",), "K": ("degC",), "m^3/s": ("L/min",), "A": ("mA",), "m^2": ("mm^2",),
-               "m^3": ("cm^3",)}
-"""SI unit -> the bench units a person reads, the first for ordinary values, the second for
-those below a tenth of it (a 29 um flapper gap, not 0.029 mm)."""
-
-
-def bench_unit(si: str, value: float) -> str:
-    """The unit a parameter of SI unit ``si`` and value ``value`` is shown in."""
-    from ..units import from_si
-
-    options = BENCH_UNITS.get(si)
-    if not options:
-        return si
-    if len(options) > 1 and value != 0 and abs(float(from_si(value, options[0]))) < 0.1:
-        return options[1]
-    return options[0]
-
-
-def _shown(value: float, si: str, unit: str) -> float:
-    from ..units import from_si
-
-    return value if unit == si or not abs(value) < float("inf") else float(from_si(value, unit))
