@@ -24,5 +24,9 @@ from .spool_ports import EdgeFlows as EdgeFlows
 from .spool_ports import SpoolPorts as SpoolPorts
 from .spring_tube import SpringTubeArmature as SpringTubeArmature
 from .supply import Supply as Supply
+from .tandem_cylinder import RodController as RodController
+from .tandem_cylinder import RodPosition as RodPosition
+from .tandem_cylinder import TandemCylinder as TandemCylinder
+from .tandem_cylinder import TandemCylinderLoad as TandemCylinderLoad
 from .torque_motor import Armature as Armature
 from .torque_motor import TorqueMotor as TorqueMotor

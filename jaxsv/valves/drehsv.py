@@ -47,6 +47,7 @@ from ..components import (
     SpoolPositionLoop,
     SpringTubeArmature,
     Supply,
+    TandemCylinder,
 )
 from ..fluids import Fluid
 from ..parts import AbstractController, AbstractSensor, AbstractValve, Circuit
@@ -80,6 +81,7 @@ class DrehsvParams(eqx.Module):
     ports_1: SpoolPorts
     ports_2: SpoolPorts
     loop: SpoolPositionLoop
+    cylinder: TandemCylinder
     name: str = eqx.field(static=True, default="drehsv")
 
     family = "drehsv"
