@@ -103,7 +103,8 @@ def test_simulate_bench_step_and_no_recompile(case):
 def test_command_drives_each_channel_with_its_weight(case):
     """The bench command equals driving the bench valve's channels one by one with their weights."""
     fam, spec, p, no_load, _ = case
-    raw = jaxsv.OpenLoop(fam.valve(fam.bench.drive))
+    valve = fam.valve(fam.bench.drive)
+    raw = jaxsv.OpenLoop(valve, jaxsv.PressureLoad(pairs=valve.port_pairs))
     if fam.bench_valve() == raw.valve:
         pytest.skip("the bench command is the valve's one drive channel itself")
     c = 0.4 * float(fam.rated(p))
