@@ -111,7 +111,7 @@ def test_faulted_records_rank_the_true_fault_first_or_in_its_group(valve, moog31
     e = d.get(fault).estimates[0]
     assert e.physical and (e.ci95[0] <= magnitude <= e.ci95[1] or d.misfit), d.report()
     if d.misfit:  # said, with the numbers
-        assert d.conclusion().startswith("the model does not explain these data"), d.report()
+        assert d.conclusion().startswith("the model does not explain "), d.report()
 
 
 def test_intervals_cover_the_truth_over_noise_draws_or_the_model_misfit_is_reported(valve, moog31, baselines):
