@@ -82,3 +82,12 @@ def _plain(system, throw, static, dynamic):
 def _zero_tangent(a):
     a = jnp.asarray(a)
     return jnp.zeros_like(a) if jnp.issubdtype(a.dtype, jnp.inexact) else np.zeros(a.shape, dtype=jax.dtypes.float0)
+
+
+@eqx.filter_jit
+def _stop_time(system, params, inputs, ts, x0, jumps, settings):
+    """The solver's own time where the plain solve stops (``ts[-1]`` where it succeeds), for
+    failure messages: the same solve saved only at its end (diffrax saves the time reached)."""
+    sol, _ = _scaled_solve(system, params, inputs, ts, x0, jumps, settings, False, saveat=diffrax.SaveAt(t1=True))
+    return sol.ts[-1]
+

@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._solve import _SOLVERS, _integrate
+from ._solve import _SOLVERS, _integrate, _stop_time
 from .discrete_adjoint import adjoint_states
 from .parameters import _as_float, require_x64
 from .signals import Constant, Signal
@@ -231,6 +231,23 @@ def simulate(
     Returns:
         :class:`SimulationResult` with ``result[name]`` for every output and state.
     """
+    settings, sig, ts, jumps, traced = _prepare(system, params, inputs, times, x0, settings)
+    if traced:
+        return _solve(system, params, sig, ts, x0, jumps, settings, throw)
+    res = _solve(system, params, sig, ts, x0, jumps, settings, False)
+    if throw and not bool(res.ok):
+        t_stop = float(_stop_time(system, params, sig, ts, x0, jumps, settings))  # one more solve, on failure only
+        raise SimulationError(
+            f"{type(system).__name__} simulation failed after {int(res.num_steps)} steps: the solver stopped at t = "
+            f"{t_stop:.6g} s of {float(ts[-1]):.6g} s (outputs up to {float(res.t_reached):.6g} s; {res.message()}). Try a "
+            f"larger SolverSettings(max_steps=...), the stiff solver 'kvaerno5', or check the "
+            f"parameters and fault magnitudes for values that drive the model out of range."
+        )
+    return res
+
+
+def _prepare(system, params, inputs, times, x0, settings):
+    """Checked arguments of a simulation: ``(settings, inputs, times, jump times, traced)``."""
     require_x64()
     if not isinstance(system, System):
         raise TypeError(f"system must be a jaxsv System (OpenLoop, ClosedLoop, ...), got {type(system).__name__}")
@@ -250,17 +267,15 @@ def simulate(
         t0, t1 = float(ts[0]), float(ts[-1])
         jump_list = [j for j in jump_list if t0 < j < t1]
     jumps = jnp.asarray(jump_list, dtype=jnp.float64) if jump_list else None
-    if traced:
-        return _solve(system, params, sig, ts, x0, jumps, settings, throw)
-    res = _solve(system, params, sig, ts, x0, jumps, settings, False)
-    if throw and not bool(res.ok):
-        raise SimulationError(
-            f"{type(system).__name__} simulation failed after {int(res.num_steps)} steps, past t = "
-            f"{float(res.t_reached):.6g} s (the last output time reached) of {float(ts[-1]):.6g} s ({res.message()}). Try a "
-            f"larger SolverSettings(max_steps=...), the stiff solver 'kvaerno5', or check the "
-            f"parameters and fault magnitudes for values that drive the model out of range."
-        )
-    return res
+    return settings, sig, ts, jumps, traced
+
+
+def stopped_at(system: System, params, inputs, times, *, x0=None, settings: SolverSettings | None = None) -> float:
+    """The solver's own time [s] at which :func:`simulate` with these arguments stops (``times[-1]``
+    where it succeeds), for failure messages: ``result.t_reached`` is the last *output* time
+    reached, which can lie far before it. Costs one more solve (eager only)."""
+    settings, sig, ts, jumps, _ = _prepare(system, params, inputs, times, x0, settings)
+    return float(_stop_time(system, params, sig, ts, x0, jumps, settings))
 
 
 def simulate_batch(

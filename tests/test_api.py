@@ -5,6 +5,7 @@ import importlib
 import pytest
 
 import jaxsv
+from jaxsv.simulate import stopped_at
 
 MODULES = ["jaxsv", "jaxsv.physics", "jaxsv.fluids", "jaxsv.parameters", "jaxsv.units", "jaxsv.signals", "jaxsv.faults",
            "jaxsv.simulate", "jaxsv.system", "jaxsv.systems", "jaxsv.components", "jaxsv.valves", "jaxsv.params",
@@ -32,9 +33,13 @@ def test_misspelt_options_are_refused(moog31, open_loop):
 
 
 def test_simulation_failure_is_a_clear_error(moog31, open_loop):
-    with pytest.raises(jaxsv.SimulationError, match=r"failed after \d+ steps, past t = .* \(the last output time reached\) .*max_steps"):
-        jaxsv.simulate(open_loop, moog31, jaxsv.signals.Step(2.5, start=1e-3), [0.0, 0.02],
-                       settings=jaxsv.SolverSettings(max_steps=50))
+    settings = jaxsv.SolverSettings(max_steps=50)
+    with pytest.raises(jaxsv.SimulationError, match=r"failed after \d+ steps: the solver stopped at t = .* of 0.02 s \(outputs up to 0 s;.*max_steps") as info:
+        jaxsv.simulate(open_loop, moog31, jaxsv.signals.Step(2.5, start=1e-3), [0.0, 0.02], settings=settings)
+    # the solver's own time: past the step at 1 ms, where 50 steps end, though no output time after 0 was reached
+    t_stop = float(str(info.value).split("stopped at t = ")[1].split(" s of")[0])
+    assert 1e-3 < t_stop < 0.02
+    assert t_stop == pytest.approx(stopped_at(open_loop, moog31, jaxsv.signals.Step(2.5, start=1e-3), [0.0, 0.02], settings=settings), rel=1e-5)
 
 
 def test_failed_points_in_a_batch_are_flagged_not_hidden(moog31, open_loop):

@@ -39,7 +39,9 @@ def test_simulate_failure_names_the_cli_remedy(tmp_path, capsys):
     out = tmp_path / "r.csv"
     assert run("simulate", "--duration-ms", "20", "--samples", "51", "--max-steps", "50", "--output", str(out)) == 1
     err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert err.startswith("jaxsv: error: the simulation stopped after 50 solver steps, past t = ")
+    assert err.startswith("jaxsv: error: the simulation stopped after 50 solver steps at t = ")
+    t_stop = float(err.split(" at t = ")[1].split(" s of ")[0])
+    assert 0.0 < t_stop < 0.02  # the solver's own time, not an output sample's
     assert "raise --max-steps (now 50) or use --solver kvaerno5" in err and "SolverSettings" not in err
     assert not out.exists()
 

@@ -88,23 +88,3 @@ def test_fit_names_the_bad_row(tmp_path, capsys):
     assert run("fit", data, "--free", "feedback_spring.Kf", "--out", tmp_path / "fit") == 2
     err = capsys.readouterr().err
     assert "row 3" in err and "spool position" in err
-
-
-def test_diagnose_finds_the_in_service_fault(bench, tmp_path, capsys):
-    from identification.examples import SERVICE_FAULT
-
-    out = tmp_path / "diag"
-    rc = run("diagnose", bench / "step_in_service.csv", "--params", bench / "truth.toml", "--noise", "spool_position=0.3um",
-             "--noise", "flow=0.05L/min", "--faults", "nozzle_clog_left,feedback_spring_loss,torque_motor_gain_loss",
-             "--nuisance", "supply.temperature=283:363", "--out", out)
-    printed = capsys.readouterr().out
-    assert rc == 0, printed
-    assert sorted(p.name for p in out.iterdir()) == ["best.png", "diagnosis.json", "diagnosis.txt"]
-    d = json.loads((out / "diagnosis.json").read_text())
-    best = d["hypotheses"][0]
-    assert d["fault_found"] and best["name"] == SERVICE_FAULT[0], printed
-    lo, hi = best["estimates"][0]["ci95"]
-    assert lo <= SERVICE_FAULT[1] <= hi
-    assert printed.startswith(f"fault: {SERVICE_FAULT[0]}")
-    assert run("diagnose", bench / "step_in_service.csv", "--faults", "no_such_fault", "--out", tmp_path / "d2") == 2
-    assert "unknown fault 'no_such_fault'" in capsys.readouterr().err

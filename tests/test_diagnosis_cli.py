@@ -49,11 +49,15 @@ def test_diagnose_relative_to_a_calibrated_healthy_record(bench, tmp_path, capsy
     rc = run("diagnose", bench / "step_in_service.csv", "--baseline", bench / "step.csv", "--calibrate", FREE, *COMMON, "--out", out)
     printed = capsys.readouterr().out
     assert rc == 0, printed
+    assert sorted(p.name for p in out.iterdir()) == ["best.png", "diagnosis.json", "diagnosis.txt"]
+    assert printed.startswith(f"fault: {SERVICE_FAULT[0]}"), printed
     check(out, printed)
     command = (out / "diagnosis.txt").read_text().splitlines()[0]
     for word in ("--baseline", "--calibrate", "spool_position=0.3um", "flow=0.05L/min", "supply.temperature=283:363"):
         assert word in command, command
     assert "baseline " in printed and "(given)" in printed
+    assert run("diagnose", bench / "step_in_service.csv", "--faults", "no_such_fault", "--out", tmp_path / "d2") == 2
+    assert "unknown fault 'no_such_fault'" in capsys.readouterr().err
 
 
 def test_diagnose_relative_to_a_fit_carries_its_uncertainty(bench, tmp_path, capsys):

@@ -151,7 +151,7 @@ def test_a_52000_row_labview_export_fits_to_the_end_and_reports_what_it_did(tmp_
     out = tmp_path / "fit"
     t0 = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "jaxsv.cli", "fit", str(data), "--kind", "static", "--free", "ports.w",
-                          "--bound", "ports.w=0.005:0.015", "--invert", "flow", "--max-iterations", "8", "--quiet", "--out", str(out)],
+                          "--bound", "ports.w=0.005:0.015", "--invert", "flow", "--max-iterations", "8", "--out", str(out)],
                          capture_output=True, text=True, timeout=400)
     seconds = time.perf_counter() - t0
     assert run.returncode == 3, run.stderr

@@ -93,7 +93,7 @@ def run(a) -> int:
 
     from .. import io, plotting
     from ..family import get_family
-    from ..simulate import SolverSettings, simulate
+    from ..simulate import SolverSettings, simulate, stopped_at
 
     check_outputs({"--output": (a.output, "csv"), "--plot": (a.plot, "plot")}, overwrite=a.overwrite)
     params = load_faulted(a)
@@ -113,8 +113,9 @@ def run(a) -> int:
         steps = int(result.num_steps)
         advice = (f"raise --max-steps (now {a.max_steps}) or use --solver kvaerno5 for long runs" if steps >= a.max_steps
                   else "check the parameters and fault magnitudes for values that drive the model out of range, or try --solver kvaerno5")
-        raise Failed(f"the simulation stopped after {steps} solver steps, past t = {float(result.t_reached):.6g} s "
-                     f"(the last output time reached) of {a.duration_ms * 1e-3:g} s ({result.message()}); {advice}")
+        t_stop = stopped_at(system, params, inputs, times, settings=settings)
+        raise Failed(f"the simulation stopped after {steps} solver steps at t = {t_stop:.6g} s of {a.duration_ms * 1e-3:g} s "
+                     f"({result.message()}); {advice}")
     io.write_csv(a.output, io.result_columns(result), overwrite=a.overwrite)
     print(f"wrote {a.output} ({a.samples} rows, {len(result.outputs) + 1} columns; {int(result.num_steps)} solver steps)")
     if a.plot:
