@@ -10,6 +10,8 @@ import jaxsv
 from identification.examples import BENCH_DEVIATIONS, EXAMPLE_FILES
 from jaxsv import cli
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 FREE = ",".join(BENCH_DEVIATIONS)
 
 

@@ -10,7 +10,11 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from jaxsv import compile_cache
+
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
 
 # runs a short CLI simulation in a fresh process and prints the cache's counters
 _PROBE = """

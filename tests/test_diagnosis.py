@@ -14,6 +14,8 @@ from identification.diagnosis import _NO_WORSE_TOL, diagnose, estimate_fault
 from jaxsv.analysis import operating_point
 from jaxsv.signals import Step
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 FAULTS = ["nozzle_clog_left", "nozzle_clog_right", "orifice_clog_left", "feedback_spring_loss", "feedback_spring_deformed",
           "torque_motor_gain_loss", "spool_edge_wear", "armature_spring_broken"]
 ENVELOPE = {"supply.temperature": (273.15 + 10, 273.15 + 80), "supply.pressure": (18e6, 22e6)}

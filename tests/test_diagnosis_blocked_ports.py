@@ -17,6 +17,8 @@ from jaxsv import parameters as P
 from jaxsv.analysis import operating_point
 from jaxsv.signals import Step
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 TS = jnp.linspace(0.0, 0.006, 61)
 STEP = Step(4e-3, start=1e-3)
 NOISE = {"x_v": 0.3e-6, "P_L": 1e4}

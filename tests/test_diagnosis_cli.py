@@ -15,6 +15,8 @@ from identification.readers import write_bench_csv
 from jaxsv import apply_fault, cli
 from jaxsv import parameters as P
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 FREE = ",".join(BENCH_DEVIATIONS)
 NOISE = ["--noise", "spool_position=0.3um", "--noise", "flow=0.05L/min"]
 COMMON = [*NOISE, "--faults", "nozzle_clog_left,orifice_clog_right,feedback_spring_loss", "--nuisance", "supply.temperature=283:363"]

@@ -24,6 +24,8 @@ from jaxsv.components.flapper_nozzle import FlapperNozzle
 from jaxsv.physics import smooth_stop_force
 from jaxsv.signals import Step
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 FAULTS = ["nozzle_clog_left", "orifice_clog_right", "feedback_spring_loss", "armature_spring_broken"]
 CALIBRATE = ("pilot.DN1", "feedback_spring.Kf", "armature.Ka")
 TS = jnp.linspace(0.0, 0.008, 81)

@@ -16,6 +16,8 @@ from jaxsv.analysis import frequency_envelope, grid_params
 from jaxsv.analysis.envelope import FrequencyPoint
 from jaxsv.analysis.operating_point import constant_inputs
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 F = jnp.logspace(0.0, 3.3, 40)
 PSI = 6894.757293168361
 

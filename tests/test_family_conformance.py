@@ -27,6 +27,8 @@ from jaxsv.analysis import static as st
 from jaxsv.analysis.datasheet import DATASHEET_KEYS, datasheet
 from jaxsv.signals import Step
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 
 @dataclasses.dataclass(frozen=True)
 class Spec:

@@ -12,6 +12,8 @@ from jaxsv import parameters as P
 from jaxsv.analysis import frequency_response, linearize, operating_point
 from jaxsv.signals import Step
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 FREE_T = ["feedback_spring.Kf", "torque_motor.M0", "armature.Ka", "pilot.xf0", "ports.w"]
 FREE_F = ["feedback_spring.Kf", "spool.d_spool", "armature.Ka", "torque_motor.M0"]
 

@@ -20,6 +20,8 @@ from identification.free import free_parameters
 from jaxsv.linalg import solve
 from jaxsv.systems import PressureLoad
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 LAPACK = {"lu", "triangular_solve", "cholesky", "qr", "eig", "eigh", "svd", "lu_pivots_to_permutation", "householder_product",
           "geqrf", "tridiagonal_solve", "schur", "hessenberg"}
 

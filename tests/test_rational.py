@@ -18,6 +18,8 @@ from identification.rational import (
 from jaxsv import parameters as P
 from jaxsv.analysis import frequency_response, linearize, operating_point, transfer_function
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 jax.config.update("jax_enable_x64", True)
 
 BAND = np.logspace(0.0, np.log10(5000.0), 120)  # 1 Hz - 5 kHz [Hz]: sees the 8 kHz pilot mode

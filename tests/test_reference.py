@@ -10,6 +10,8 @@ import jaxsv
 from experiments.numpy_reference import TwoStageReference, flat_values
 from jaxsv.signals import Sine, Step
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 # jaxsv at rtol 1e-8 against Radau at 1e-10: the largest difference of any scaled state
 # (state / its scale: Ps for pressures, the stroke for positions...) over the whole run.
 TOLERANCE = 2e-5
@@ -45,7 +47,6 @@ def test_closed_loop_sine(moog31, closed_loop):
     compare(closed_loop, moog31, sig, ts, lambda t: 0.2 * np.sin(2 * np.pi * 100.0 * t), loop="closed")
 
 
-@pytest.mark.slow
 def test_faulted_open_loop_current_drive_with_flow_forces(moog31):
     """Nozzle clogged 30 %, flow forces and spool friction switched on."""
     p = jaxsv.apply_faults(moog31, {"nozzle_clog_left": 0.3, "slide_binding": 0.5})

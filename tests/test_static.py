@@ -19,6 +19,8 @@ from jaxsv.analysis import static as st
 from jaxsv.analysis.datasheet import DATASHEET_KEYS, datasheet
 from jaxsv.systems import hydraulic_context
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 PSI = 6894.757293168361
 
 

@@ -16,6 +16,8 @@ from jaxsv.analysis import bode, linearize, operating_point
 from jaxsv.analysis.operating_point import constant_inputs
 from jaxsv.analysis.swept_sine import SineResponse, _finish, _fit, _prepare, _unwrap_deg, stepped_sine
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 F = jnp.array([20.0, 50.0, 100.0, 200.0, 400.0])  # Hz
 AMPS = jnp.array([1e-5, 5e-3, 2e-2])  # A: linear, mildly nonlinear, spool on its stops
 

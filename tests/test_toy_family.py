@@ -20,6 +20,8 @@ from jaxsv.analysis import operating_point
 from jaxsv.analysis import static as st
 from jaxsv.parts import AbstractController, AbstractSensor, State
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 
 class PositionSensor(AbstractSensor):
     """An ideal position transducer ``y = G x`` [V] (no states)."""

@@ -9,6 +9,8 @@ import jaxsv
 from jaxsv import parameters as P
 from jaxsv.signals import Step
 
+pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
+
 TS = jnp.linspace(0.0, 0.01, 41)
 TIGHT = jaxsv.SolverSettings(rtol=1e-10, atol=1e-12)
 FREE = ["feedback_spring.Kf", "spool.Bv", "armature.Ka", "pilot.xf0", "torque_motor.M0", "spool.Mv"]
