@@ -52,10 +52,9 @@ def fit_settings(rtol: float = 1e-8, atol: float = 1e-10, system=None) -> Solver
     """Solver settings for fits: forward-mode sensitivities (Gauss-Newton Jacobians) at a tight
     tolerance (the gradients of weakly acting parameters are only accurate to about the solver
     tolerance, README "Solver choice"). A ``system`` whose load asks for other ones at these
-    tolerances (``fit_solver``, ``fit_adjoint``: blocked ports) gets those."""
-    load = getattr(system, "load", None)
-    return SolverSettings(solver=getattr(load, "fit_solver", None), rtol=rtol, atol=atol,
-                          adjoint=getattr(load, "fit_adjoint", "forward"))
+    tolerances (its ``fit_solver``, ``fit_adjoint``: blocked ports, a stiff valve) gets those."""
+    return SolverSettings(solver=getattr(system, "fit_solver", None), rtol=rtol, atol=atol,
+                          adjoint=getattr(system, "fit_adjoint", "forward"))
 
 
 class TimeDomain(eqx.Module):

@@ -12,7 +12,25 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+class RK4(diffrax.AbstractERK):
+    """The classical fourth-order Runge-Kutta method (Kutta 1901; Simulink's ``ode4``), for
+    fixed steps only (``SolverSettings(solver="rk4", dt=...)``): it has no embedded error
+    estimate, so an adaptive controller cannot use it."""
+
+    tableau = diffrax.ButcherTableau(
+        c=np.array([0.5, 0.5, 1.0]),
+        b_sol=np.array([1 / 6, 1 / 3, 1 / 3, 1 / 6]),
+        b_error=np.zeros(4),
+        a_lower=(np.array([0.5]), np.array([0.0, 0.5]), np.array([0.0, 0.0, 1.0])),
+    )
+    interpolation_cls = diffrax.ThirdOrderHermitePolynomialInterpolation.from_k
+
+    def order(self, terms):
+        return 4
+
+
 _SOLVERS = {
+    "rk4": RK4,
     "tsit5": diffrax.Tsit5,
     "dopri5": diffrax.Dopri5,
     "dopri8": diffrax.Dopri8,
@@ -25,7 +43,10 @@ _SOLVERS = {
 
 def _controller(settings, jumps, norm=None):
     """The step-size controller of a :class:`jaxsv.SolverSettings`: PI on the scaled states
-    (``norm`` of the error, default RMS), clipped at the input's jump times."""
+    (``norm`` of the error, default RMS), clipped at the input's jump times; constant steps
+    where the settings fix ``dt``."""
+    if settings.dt is not None:
+        return diffrax.ConstantStepSize()
     extra = {} if norm is None else {"norm": norm}
     controller = diffrax.PIDController(
         rtol=settings.rtol, atol=settings.atol, pcoeff=settings.pcoeff, icoeff=settings.icoeff, dtmax=settings.dtmax, **extra
@@ -47,7 +68,7 @@ def _diffeqsolve(field, y0, args, ts, jumps, settings, throw, *, adjoint=None, n
         _SOLVERS[settings.solver](),
         t0=ts[0],
         t1=ts[-1],
-        dt0=None,
+        dt0=settings.dt,
         y0=y0,
         args=args,
         saveat=diffrax.SaveAt(ts=ts) if saveat is None else saveat,

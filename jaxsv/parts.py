@@ -42,6 +42,7 @@ __all__ = [
     "AbstractSensor",
     "AbstractController",
     "CommandedValve",
+    "ValveWithElectronics",
 ]
 
 
@@ -141,6 +142,23 @@ class AbstractValve(Part):
     @abc.abstractmethod
     def output_units(self) -> dict[str, str]:
         """Ordered dict output name -> SI unit (states worth reading, flows, forces...)."""
+
+    @property
+    def preferred_solver(self) -> str | None:
+        """The solver a system with this valve uses by default where the valve itself is stiff
+        (chosen by measurement); ``None`` (default): the load's choice."""
+        return None
+
+    @property
+    def fit_solver(self) -> str | None:
+        """The solver fits use with this valve (``None``: the load's choice)."""
+        return None
+
+    @property
+    def fit_adjoint(self) -> str | None:
+        """How fits differentiate solves with this valve (``None``: the load's choice); a valve
+        whose default solver is implicit needs one that differentiates it (``"sensitivity"``)."""
+        return None
 
     @abc.abstractmethod
     def derivatives(self, s: dict, drive: dict, pressures: dict, params, circuits: dict):
@@ -288,6 +306,18 @@ class CommandedValve(AbstractValve):
         return self.valve.free_integrators
 
     @property
+    def preferred_solver(self):
+        return self.valve.preferred_solver
+
+    @property
+    def fit_solver(self):
+        return self.valve.fit_solver
+
+    @property
+    def fit_adjoint(self):
+        return self.valve.fit_adjoint
+
+    @property
     def circuits(self):
         return self.valve.circuits
 
@@ -318,3 +348,94 @@ class CommandedValve(AbstractValve):
         inner = {c: w * drive[self.command] for c, w in self.channels}
         inner.update({c: v for c, v in drive.items() if c != self.command})
         return self.valve.derivatives(s, inner, pressures, params, circuits)
+
+
+class ValveWithElectronics(AbstractValve):
+    """A valve with its on-board loop electronics as one valve part: a sensor on the valve's own
+    states and a controller that drives the valve's channels (the spool-position loop of a
+    DREHSV or a direct-drive valve). Its drive channels are the controller's inputs; its states
+    the valve's, the sensor's and the controller's; a valve state the sensor measures is held
+    by the loop, so it is no free integrator of the whole. Every load attaches to it as to the
+    bare valve.
+    """
+
+    valve: AbstractValve
+    sensor: AbstractSensor
+    controller: AbstractController
+
+    def __check_init__(self):
+        missing = [n for n in self.sensor.measures if n not in self.valve.states]
+        if missing:
+            raise ValueError(f"{type(self.sensor).__name__} measures {missing}, not states of {type(self.valve).__name__}")
+        unknown = [k for k in self.controller.output_units if k not in self.valve.drive_units]
+        if unknown:
+            raise ValueError(f"{type(self.controller).__name__} drives {unknown}, not drive channels of "
+                             f"{type(self.valve).__name__} (its channels are {list(self.valve.drive_units)})")
+
+    @property
+    def params_type(self):
+        return self.valve.params_type
+
+    @property
+    def circuits(self):
+        return self.valve.circuits
+
+    @property
+    def ports(self):
+        return self.valve.ports
+
+    @property
+    def port_pairs(self):
+        return self.valve.port_pairs
+
+    @property
+    def preferred_solver(self):
+        return self.valve.preferred_solver
+
+    @property
+    def fit_solver(self):
+        return self.valve.fit_solver
+
+    @property
+    def fit_adjoint(self):
+        return self.valve.fit_adjoint
+
+    @property
+    def free_integrators(self):
+        held = set(self.sensor.measures)
+        own = (*self.valve.free_integrators, *self.sensor.free_integrators, *self.controller.free_integrators)
+        return tuple(n for n in own if n not in held)
+
+    @property
+    def states(self):
+        return {**self.valve.states, **self.sensor.states, **self.controller.states}
+
+    @property
+    def drive_units(self):
+        driven = self.controller.output_units
+        return {**self.controller.input_units, **{k: u for k, u in self.valve.drive_units.items() if k not in driven}}
+
+    @property
+    def output_units(self):
+        return {**self.valve.output_units, **self.sensor.output_units, **self.controller.output_units}
+
+    def _electronics(self, params, env, method):
+        out = dict(env)
+        for part in (self.sensor, self.controller):
+            out.update(getattr(part, method)(params, out))
+        return out
+
+    def scales(self, params, circuits):
+        own = self.valve.scales(params, circuits)
+        return {**own, **self._electronics(params, own, "scales")}
+
+    def rest(self, params, circuits):
+        own = self.valve.rest(params, circuits)
+        return {**own, **self._electronics(params, own, "rest")}
+
+    def derivatives(self, s, drive, pressures, params, circuits):
+        ds_s, signals = self.sensor.derivatives(s, {n: s[n] for n in self.sensor.measures}, params)
+        ds_c, driven = self.controller.derivatives(s, drive, {k: signals[k] for k in self.controller.measurement_units}, params)
+        inner = {**{k: v for k, v in drive.items() if k in self.valve.drive_units}, **driven}
+        ds, flows, out = self.valve.derivatives(s, inner, pressures, params, circuits)
+        return {**ds, **ds_s, **ds_c}, flows, {**out, **signals, **driven}

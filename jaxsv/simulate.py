@@ -51,13 +51,17 @@ class SolverSettings(eqx.Module):
 
     Attributes:
         solver: one of ``tsit5``, ``dopri5``, ``dopri8``, ``heun``, ``kvaerno3``,
-            ``kvaerno4``, ``kvaerno5``; ``None`` (default) takes ``system.default_solver``
-            (explicit ``tsit5``, or the stiff ``kvaerno5`` for blocked ports).
+            ``kvaerno4``, ``kvaerno5``, or ``rk4`` (classical Runge-Kutta, fixed steps only);
+            ``None`` (default) takes ``system.default_solver`` (explicit ``tsit5``, or the
+            stiff ``kvaerno5`` for blocked ports and for a valve that is stiff itself).
         rtol, atol: tolerances on the scaled states: ``atol`` is relative to each state's full
             scale (supply pressure, spool travel, stroke), so small-signal work (a response of
             1e-6 of full scale) needs a correspondingly small ``atol``.
         pcoeff, icoeff: PID controller coefficients (the notes' "moderately hard" choice).
         dtmax: largest step [s] (``None``: unlimited).
+        dt: a fixed step [s] (``None``, default: adaptive steps under ``rtol``/``atol``): every
+            step is ``dt`` and nothing checks the error (the paper-style ``ode4`` run of seed
+            003 is ``solver="rk4", dt=18.5e-6``); ``max_steps`` must cover the span over ``dt``.
         max_steps: cap on accepted plus rejected steps.
         adjoint: how derivatives through the solve are computed:
             ``"checkpoint"`` (reverse-mode autodiff through the solver: ``grad``, ``jacrev``,
@@ -84,6 +88,7 @@ class SolverSettings(eqx.Module):
     pcoeff: float = eqx.field(static=True, default=0.4)
     icoeff: float = eqx.field(static=True, default=0.3)
     dtmax: float | None = eqx.field(static=True, default=None)
+    dt: float | None = eqx.field(static=True, default=None)
     max_steps: int = eqx.field(static=True, default=200_000)
     adjoint: Literal["checkpoint", "discrete", "forward", "sensitivity", "tangent", "direct"] = eqx.field(static=True, default="checkpoint")
     checkpoints: int | None = eqx.field(static=True, default=None)
@@ -91,6 +96,10 @@ class SolverSettings(eqx.Module):
     def __check_init__(self):
         if self.solver is not None and self.solver not in _SOLVERS:
             raise ValueError(f"unknown solver {self.solver!r}; choose from {sorted(_SOLVERS)}")
+        if self.solver == "rk4" and self.dt is None:
+            raise ValueError("solver 'rk4' has no error estimate: give it a fixed step, SolverSettings(solver='rk4', dt=...)")
+        if self.dt is not None and not self.dt > 0:
+            raise ValueError(f"the fixed step dt must be > 0 s, got {self.dt!r}")
         if self.adjoint not in _ADJOINTS:
             raise ValueError(f"adjoint must be one of {', '.join(map(repr, _ADJOINTS))}, got {self.adjoint!r}")
 

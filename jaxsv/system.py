@@ -151,6 +151,16 @@ class System(eqx.Module):
         return "tsit5"
 
     @property
+    def fit_solver(self) -> str | None:
+        """The solver fits use at their tight tolerances (``None``: :attr:`default_solver`)."""
+        return None
+
+    @property
+    def fit_adjoint(self) -> str:
+        """How fits and diagnoses differentiate its solves (a :class:`jaxsv.SolverSettings` adjoint)."""
+        return "forward"
+
+    @property
     def free_integrators(self) -> tuple[str, ...]:
         """States that integrate without restoring force (a free ram in open loop): they have
         no unique steady state, so operating points hold them fixed."""

@@ -260,7 +260,15 @@ class _Assembly(System):
 
     @property
     def default_solver(self):
-        return self.load.preferred_solver
+        return self.valve.preferred_solver or self.load.preferred_solver
+
+    @property
+    def fit_solver(self):
+        return self.valve.fit_solver or self.load.fit_solver
+
+    @property
+    def fit_adjoint(self):
+        return self.valve.fit_adjoint or self.load.fit_adjoint
 
     @property
     def free_integrators(self):
@@ -446,6 +454,14 @@ class OutputAliases(System):
     @property
     def default_solver(self):
         return self.system.default_solver
+
+    @property
+    def fit_solver(self):
+        return self.system.fit_solver
+
+    @property
+    def fit_adjoint(self):
+        return self.system.fit_adjoint
 
     @property
     def free_integrators(self):

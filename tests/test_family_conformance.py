@@ -54,6 +54,8 @@ SPECS = {
                 ("edge_clog", "coil_cut_1"), 0.05),
     "two_stage": Spec(lambda: jaxsv.load_params("moog31"), ("feedback_spring.Kf", "armature.Ka"), "feedback_spring.Kf",
                       "nozzle_clog_left", 0.2, ("nozzle_clog_left", "feedback_spring_deformed"), 0.004, heavy=False),
+    "ddv": Spec(lambda: jaxsv.load_params("ddv"), ("motor.K_F", "spool.C_s"), "motor.K_F", "partial_short_2", 0.5,
+                ("partial_short_2", "friction_increase"), 0.02),
     "drehsv": Spec(lambda: jaxsv.load_params("drehsv"), ("magnet.arm", "loop.Kp"), "loop.Kp", "edge_wear_1", 12e-6,
                    ("edge_wear_1", "nozzle_clog_left_1"), 0.01, heavy=False),
 }
@@ -123,7 +125,7 @@ def test_jit_vmap_and_derivatives_match_loops_and_finite_differences(case):
     fam, spec, p, no_load, _ = case
     ts = jnp.linspace(0.0, spec.horizon, 11)
     u = _step(fam, p, 0.5)
-    settings = jaxsv.SolverSettings(rtol=1e-9, atol=1e-11, adjoint="forward")
+    settings = jaxsv.SolverSettings(rtol=1e-9, atol=1e-11, adjoint=no_load.fit_adjoint)  # the family's derivative
     theta0 = jnp.asarray([P.get(p, n) for n in spec.probe])
 
     def final(theta):
@@ -132,8 +134,12 @@ def test_jit_vmap_and_derivatives_match_loops_and_finite_differences(case):
             q = P.replace(q, n, v)
         return jaxsv.simulate(no_load, q, u, ts, settings=settings).outputs["x_v"][-1]
 
+    def value_and_jacobian(theta):  # vmap of jvp: the tangent-linear model batches its primal per direction
+        y, J = jax.vmap(lambda d: jax.jvp(final, (theta,), (d,)), out_axes=0)(jnp.eye(2))
+        return y[0], J
+
     thetas = jnp.stack([theta0, 1.02 * theta0])
-    y, J = jax.jit(jax.vmap(lambda t: (final(t), jax.jacfwd(final)(t))))(thetas)
+    y, J = jax.jit(jax.vmap(value_and_jacobian))(thetas)
     np.testing.assert_allclose(y, jnp.stack([final(t) for t in thetas]), rtol=1e-10)
     h = 1e-4 * theta0
     fd = jnp.stack([(final(theta0.at[k].add(h[k])) - final(theta0.at[k].add(-h[k]))) / (2 * h[k]) for k in range(2)])

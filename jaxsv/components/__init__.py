@@ -8,9 +8,15 @@ from .actuator import Actuator as Actuator
 from .controllers import PID as PID
 from .controllers import Controller as Controller
 from .controllers import Proportional as Proportional
+from .direct_drive_spool import DirectDriveController as DirectDriveController
+from .direct_drive_spool import DirectDriveLoop as DirectDriveLoop
+from .direct_drive_spool import DirectDriveSpool as DirectDriveSpool
 from .double_spool import DoubleSystemSpool as DoubleSystemSpool
+from .elastoplastic import ElastoplasticFriction as ElastoplasticFriction
 from .feedback_spring import FeedbackSpring as FeedbackSpring
 from .flapper_nozzle import FlapperNozzle as FlapperNozzle
+from .force_motor import DirectDriveCoils as DirectDriveCoils
+from .force_motor import ForceMotor as ForceMotor
 from .flapper_nozzle import PilotFlows as PilotFlows
 from .magnetic_motor import Coils as Coils
 from .magnetic_motor import MagneticCircuit as MagneticCircuit

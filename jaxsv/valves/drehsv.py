@@ -50,7 +50,7 @@ from ..components import (
     TandemCylinder,
 )
 from ..fluids import Fluid
-from ..parts import AbstractController, AbstractSensor, AbstractValve, Circuit
+from ..parts import AbstractController, AbstractSensor, AbstractValve, Circuit, ValveWithElectronics
 from ..physics import chamber_pressure_rate
 from ..system import State
 
@@ -214,7 +214,7 @@ class DrehsvValve(AbstractValve):
         return ds, flows, out
 
 
-class DrehsvServoValve(AbstractValve):
+class DrehsvServoValve(ValveWithElectronics):
     """The DREHSV with its on-board electronics as one part: the valve, the four-channel LVDT
     and the spool controller (sec. 2: the LVDT signals go back to the torque motors), driven by
     the one bench command ``current`` [A] that sets the spool reference of all four channels.
@@ -223,41 +223,3 @@ class DrehsvServoValve(AbstractValve):
     valve: DrehsvValve = DrehsvValve()
     sensor: AbstractSensor = DrehsvLVDT()
     controller: AbstractController = DrehsvController()
-
-    params_type = DrehsvParams
-    circuits = DrehsvValve.circuits
-    ports = DrehsvValve.ports
-    port_pairs = DrehsvValve.port_pairs
-    free_integrators = ()  # the loop holds the spool
-
-    @property
-    def states(self):
-        return {**self.valve.states, **self.sensor.states, **self.controller.states}
-
-    @property
-    def drive_units(self):
-        return dict(self.controller.input_units)
-
-    @property
-    def output_units(self):
-        return {**self.valve.output_units, **self.sensor.output_units, **self.controller.output_units}
-
-    def _electronics(self, params, env, method):
-        out = dict(env)
-        for part in (self.sensor, self.controller):
-            out.update(getattr(part, method)(params, out))
-        return out
-
-    def scales(self, params, circuits):
-        own = self.valve.scales(params, circuits)
-        return {**own, **self._electronics(params, own, "scales")}
-
-    def rest(self, params, circuits):
-        own = self.valve.rest(params, circuits)
-        return {**own, **self._electronics(params, own, "rest")}
-
-    def derivatives(self, s, drive, pressures, params, circuits):
-        ds_s, signals = self.sensor.derivatives(s, {n: s[n] for n in self.sensor.measures}, params)
-        ds_c, coils = self.controller.derivatives(s, drive, {k: signals[k] for k in self.controller.measurement_units}, params)
-        ds, flows, out = self.valve.derivatives(s, coils, pressures, params, circuits)
-        return {**ds, **ds_s, **ds_c}, flows, {**out, **signals, **coils}
