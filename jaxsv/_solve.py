@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+
 class RK4(diffrax.AbstractERK):
     """The classical fourth-order Runge-Kutta method (Kutta 1901; Simulink's ``ode4``), for
     fixed steps only (``SolverSettings(solver="rk4", dt=...)``): it has no embedded error

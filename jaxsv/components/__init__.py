@@ -15,9 +15,9 @@ from .double_spool import DoubleSystemSpool as DoubleSystemSpool
 from .elastoplastic import ElastoplasticFriction as ElastoplasticFriction
 from .feedback_spring import FeedbackSpring as FeedbackSpring
 from .flapper_nozzle import FlapperNozzle as FlapperNozzle
+from .flapper_nozzle import PilotFlows as PilotFlows
 from .force_motor import DirectDriveCoils as DirectDriveCoils
 from .force_motor import ForceMotor as ForceMotor
-from .flapper_nozzle import PilotFlows as PilotFlows
 from .magnetic_motor import Coils as Coils
 from .magnetic_motor import MagneticCircuit as MagneticCircuit
 from .sensors import LVDT as LVDT

@@ -25,8 +25,8 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from ..components import (
-    DirectDriveController,
     DirectDriveCoils,
+    DirectDriveController,
     DirectDriveLoop,
     DirectDriveSpool,
     DrehsvLVDT,
