@@ -276,7 +276,8 @@ class StaticCurveExperiment(eqx.Module):
         its steady state converged to a physical one. The continuation's steady state ``x*``
         (no gradient) is followed by one Newton step with gradients, ``x* - J^-1 f(x*, p)`` with
         ``J`` held constant: at convergence its value is ``x*`` and its derivative the implicit
-        function theorem's ``-J^-1 df/dp`` (as in :func:`jaxsv.analysis.operating_point`)."""
+        function theorem's ``-J^-1 df/dp`` (as in :func:`jaxsv.analysis.operating_point`). The
+        system's free integrators are held there, as the continuation holds them."""
         from jaxsv.analysis.operating_point import _RATE_SCALE
         from jaxsv.analysis.static import physical_pressures, steady_states
         from jaxsv.linalg import solve
@@ -284,13 +285,15 @@ class StaticCurveExperiment(eqx.Module):
         frozen = jax.lax.stop_gradient(params)
         guess = steady_states(self.system, frozen, self.nodes)
         scale = jax.lax.stop_gradient(self.system.state_scales(params))
+        held = jnp.asarray([n in self.system.free_integrators for n in self.system.state_names])
 
         def one(xk, x_star):
             u = {n: jnp.asarray(self.system.input_defaults.get(n, 0.0)) for n in self.system.input_names}
             u[self.drive] = xk
             f = lambda z, p: self.system.rhs(0.0, z * scale, u, p) / scale / _RATE_SCALE
             z = x_star / scale
-            x = (z - solve(jax.lax.stop_gradient(jax.jacfwd(f)(z, frozen)), f(z, params))) * scale
+            J = jnp.where(held[:, None], jnp.eye(z.shape[0]), jax.lax.stop_gradient(jax.jacfwd(f)(z, frozen)))
+            x = (z - solve(J, jnp.where(held, 0.0, f(z, params)))) * scale
             out = self.system.outputs(0.0, x, u, params)
             return out[self.output], physical_pressures(self.system, x, params)
 

@@ -94,6 +94,10 @@ class Family:
             required input channel ``bench.command`` [A] (``None``: the :meth:`bench_valve` on
             :class:`jaxsv.PressureLoad` and :class:`jaxsv.BlockedPorts` on all its ports; give
             it for a valve whose bench unit includes loop electronics).
+        built_in_test: ``(params, nominal) -> result``: the family's built-in test of a (faulted)
+            parameter set against the healthy ``nominal`` one (``None``: none; ``jaxsv bit``
+            runs it). The result has per-coil arrays ``x_bit``, ``x_nominal``, ``threshold``,
+            ``margin`` [m], ``detected``, ``i_short_peak`` [A] and a flag ``ok``.
         description: one line.
     """
 
@@ -106,6 +110,7 @@ class Family:
     default_params: str
     make_closed_loop: Callable[[], Any] | None = None
     make_bench_systems: Callable[[], tuple[Any, Any]] | None = None
+    built_in_test: Callable[[Any, Any], Any] | None = None
     description: str = ""
 
     def fault_table(self) -> dict:

@@ -148,12 +148,13 @@ def test_jit_vmap_and_derivatives_match_loops_and_finite_differences(case):
 
 
 def test_linearisation_matches_steady_states_and_bode(case):
-    """The DC gain of the linearised bench valve equals the slope of its steady spool position
-    (central differences of two operating points); the Bode magnitude at 0.01 Hz is that gain."""
+    """The DC gain of the linearised bench valve (holding the states its operating points hold)
+    equals the slope of its steady spool position (central differences of two operating
+    points); the Bode magnitude at 0.01 Hz is that gain."""
     fam, spec, p, no_load, _ = case
     cmd, ir = fam.bench.command, float(fam.rated(p))
     op = operating_point(no_load, p, {cmd: 0.2 * ir})
-    ss = linearize(no_load, p, op, inputs=[cmd], outputs=["x_v", "Q_L"])
+    ss = linearize(no_load, p, op, inputs=[cmd], outputs=["x_v", "Q_L"], hold=no_load.free_integrators)
     h = 1e-4 * ir
     up, down = (operating_point(no_load, p, {cmd: 0.2 * ir + s * h}, x0=op.x) for s in (1, -1))
     slope = (no_load.outputs(0.0, up.x, up.u, p)["x_v"] - no_load.outputs(0.0, down.x, down.u, p)["x_v"]) / (2 * h)

@@ -94,20 +94,34 @@ class StateSpace(eqx.Module):
 
 
 def linearize(system: System, params, op: OperatingPoint, *, inputs: Sequence[str] | None = None,
-              outputs: Sequence[str] | None = None) -> StateSpace:
+              outputs: Sequence[str] | None = None, hold: Sequence[str] = ()) -> StateSpace:
     """Linear model of ``system`` about the operating point ``op`` (see
     :func:`jaxsv.analysis.operating_point`), by forward-mode automatic differentiation.
 
     Args:
         inputs: input channels to keep (default: all).
         outputs: outputs to keep (default: all of ``system.output_units``).
+        hold: states held at their operating-point value (their rows and columns left out),
+            e.g. ``system.free_integrators``: the states :func:`operating_point` holds, so that
+            the model's DC gain is the slope of its steady states. A sticking friction contact
+            (seed 003's elastoplastic state) makes ``A`` singular otherwise: the contact point
+            is wherever the spool stopped.
     """
+    unknown = [n for n in hold if n not in system.state_names]
+    if unknown:
+        raise KeyError(f"cannot hold unknown state(s) {unknown}; states are {list(system.state_names)}")
     inputs = tuple(system.input_names if inputs is None else inputs)
     outputs = tuple(system.output_names if outputs is None else outputs)
     bad = [n for n in inputs if n not in system.input_names] + [n for n in outputs if n not in system.output_units]
     if bad:
         raise KeyError(f"unknown input or output {bad}; inputs {list(system.input_names)}, outputs {list(system.output_names)}")
-    return _linearize(system, params, op.x, op.u, inputs, outputs)
+    ss = _linearize(system, params, op.x, op.u, inputs, outputs)
+    if not hold:
+        return ss
+    keep = np.asarray([k for k, n in enumerate(ss.state_names) if n not in hold])
+    return StateSpace(ss.A[keep][:, keep], ss.B[keep], ss.C[:, keep], ss.D, ss.scale[keep],
+                      tuple(ss.state_names[k] for k in keep), ss.input_names, ss.output_names, ss.output_units,
+                      ss.input_units)
 
 
 @eqx.filter_jit

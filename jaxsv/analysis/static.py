@@ -137,11 +137,12 @@ _LINEAR_OUTPUTS = ("current", "x_v", "Q_L", "P_L")
 def linear_model(system: System, params, x, u: dict, drive: str):
     """Linearisation of ``system`` at state ``x`` [state units] and inputs ``u`` from the drive
     channel to the outputs ``current``, ``x_v``, ``Q_L``, ``P_L`` (those the system has): one
-    output selection, so every use (lag, drive gain, bandwidth) shares one compiled model."""
+    output selection, so every use (lag, drive gain, bandwidth) shares one compiled model.
+    The system's free integrators are held, as in its steady states."""
     outs = [n for n in _LINEAR_OUTPUTS if n in system.output_units]
     op = OperatingPoint(jnp.asarray(x, dtype=jnp.float64), {k: jnp.asarray(v, dtype=jnp.float64) for k, v in u.items()},
                         jnp.zeros(()), jnp.asarray(True), jnp.zeros((), jnp.int32), system.state_names)
-    return linearize(system, params, op, inputs=[drive], outputs=outs)
+    return linearize(system, params, op, inputs=[drive], outputs=outs, hold=system.free_integrators)
 
 
 def _rest_inputs(system, drive, value=0.0):

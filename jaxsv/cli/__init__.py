@@ -22,7 +22,7 @@ from .common import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, Failed, InputErro
 
 __all__ = ["main", "COMMANDS"]
 
-COMMANDS = ["simulate", "frequency", "static", "listings"]
+COMMANDS = ["simulate", "frequency", "static", "bit", "listings"]
 """Subcommand modules of this package, in help order."""
 
 _DESCRIPTION = """\
@@ -41,6 +41,7 @@ examples:
       --fault feedback_spring_loss=1 --duration-ms 100 --output broken.csv
   jaxsv bode --params moog31 --output bode.csv --plot bode.png
   jaxsv faults --params moog31
+  jaxsv bit --params ddv --fault partial_short_1=20%
   jaxsv params moog31
 
 common options: --output FILE (a file written), --out DIR (fit, diagnose), --output-var NAME (a

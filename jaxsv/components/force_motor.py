@@ -29,11 +29,16 @@ coils and ``L_l = L_self - L_m``. Eqs. 5 and 6::
 with the amplifier ``V = V_sat tanh(K_sa R_s (i_com - i) / V_sat)`` (eq. 5 with its output
 limited to the rail). The inductance matrix is singular where a branch has no turns (a healthy
 coil's shorted section, a totally shorted coil's driven section), so each branch's own
-dispersion term carries a floor ``(g_b^2 + eps^2) L_l``, ``eps`` = :data:`TURN_FLOOR`: a branch of
-no turns then keeps its current (a shorted section of ``s = 0``: ``k = 0`` for ever, exactly the
-healthy coil) or follows its amplifier through ``eps^2 L_l`` (a dead short: its current is the
-command and moves nothing). Above ``s ~ 10 eps`` the floor changes the physics by less than
-``1 %``. The 8 x 8 system is solved in plain XLA (:func:`jaxsv.linalg.solve`, differentiable).
+dispersion term carries a floor ``(g_b^2 + eps^2) L_l`` and its resistance ``(g_b + eps^2) R_c``,
+``eps`` = :data:`TURN_FLOOR`: a branch of no turns is then a loop of its own that links nothing
+(a shorted section of ``s = 0`` decays with ``L_l / R_c``, so ``k = 0`` at rest stays 0: exactly
+the healthy coil, and steady states stay regular) or follows its amplifier through ``eps^2 L_l``
+(a dead short: its current is the command and moves nothing). Above ``s ~ 10 eps`` the floor
+changes the physics by less than ``1 %``. A driven section's floor is larger,
+``(g^4 + eps_d^4)^(1/2) L_l`` with ``eps_d = 0.1`` (5e-5 of a healthy coil's own term): a
+totally shorted coil's amplifier then drives its dead short with a 0.3 us time constant
+instead of 30 ps, which an implicit solver's Newton iteration survives when the amplifier
+saturates; it changes nothing the valve feels (the section has no turns). The 8 x 8 system is solved in plain XLA (:func:`jaxsv.linalg.solve`, differentiable).
 
 Failures per coil: ``short`` (continuous, eqs. 6-7), ``connected`` (open circuit at 0: the row
 of the driven section blends into ``L_self di/dt = -R_c i``, so no current flows and the
@@ -51,10 +56,19 @@ import jax.numpy as jnp
 from ..linalg import solve
 from ..parameters import Section, parameter
 
-__all__ = ["ForceMotor", "DirectDriveCoils", "TURN_FLOOR", "N_COILS"]
+__all__ = ["ForceMotor", "DirectDriveCoils", "TURN_FLOOR", "DRIVEN_FLOOR", "N_COILS", "own_dispersion"]
 
 N_COILS = 4
-TURN_FLOOR = 1e-3  # eps: turn fraction of the smallest branch inductance (module docstring)
+TURN_FLOOR = 1e-3  # eps: turn fraction of the smallest shorted-section inductance (module docstring)
+DRIVEN_FLOOR = 0.1  # eps_d: the same for a driven section (a dead short's amplifier loop: 0.3 us)
+
+
+def own_dispersion(g):
+    """Own dispersion-inductance factor of the 8 branches (driven, then shorted) of turn
+    fractions ``g``: ``g^2`` floored (see the module docstring) by ``eps^2`` on a shorted section
+    and by ``(g^4 + eps_d^4)^(1/2)`` on a driven one (``eps_d`` = :data:`DRIVEN_FLOOR`)."""
+    d, s = g[:N_COILS], g[N_COILS:]
+    return jnp.concatenate([jnp.sqrt(d**4 + DRIVEN_FLOOR**4), s**2 + TURN_FLOOR**2])
 
 
 class ForceMotor(Section):
@@ -101,6 +115,7 @@ class DirectDriveCoils(Section):
     K_sa: jnp.ndarray = parameter("1", (0.0, 1e5), "servo-amplifier voltage gain on the sensed current error (eq. 5)")
     V_sat: jnp.ndarray = parameter("V", (0.1, 1e3), "servo-amplifier output limit")
     i_max: jnp.ndarray = parameter("A", (1e-5, 10.0), "maximum coil current (command limit)")
+    i_rated: jnp.ndarray = parameter("A", (1e-5, 10.0), "rated bench command of each coil (four coils: most of the stroke)")
     alpha_R: jnp.ndarray = parameter("1/K", (0.0, 0.01), "temperature coefficient of the coil resistance (copper 3.93e-3)")
     T_ref: jnp.ndarray = parameter("K", (200.0, 450.0), "temperature of R_c")
     short: jnp.ndarray = parameter("1", (0.0, 1.0), "fraction of each coil's turns shorted (0 healthy, 1 total short)", shape=(N_COILS,))
@@ -130,9 +145,9 @@ class DirectDriveCoils(Section):
         c = jnp.concatenate([self.connected, jnp.ones(N_COILS)])  # row weight: open circuit on driven rows
         V = jnp.concatenate([self.amplifier_voltage(i_com, i), jnp.zeros(N_COILS)])
         cur = jnp.concatenate([i, k])
-        A_circ = self.L_mutual * g[:, None] * g[None, :] + jnp.diag((g**2 + TURN_FLOOR**2) * L_l)
+        A_circ = self.L_mutual * g[:, None] * g[None, :] + jnp.diag(own_dispersion(g) * L_l)
         A = c[:, None] * A_circ + jnp.diag((1.0 - c) * self.L_self)
-        b = c * (V - g * (R8 * cur + K_b * v)) - (1.0 - c) * R8 * cur
+        b = c * (V - (g + TURN_FLOOR**2) * R8 * cur - g * K_b * v) - (1.0 - c) * R8 * cur
         rates = solve(A, b)
         return rates[:N_COILS], rates[N_COILS:]
 

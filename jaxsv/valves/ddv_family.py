@@ -34,6 +34,13 @@ def actuator_loop():
     return ClosedLoop(DirectDriveServoValve(), TandemCylinderLoad(), RodPosition(), RodController())
 
 
+def built_in_test(params, nominal=None):
+    """The paper's on-ground built-in test (:func:`jaxsv.valves.ddv_bit.built_in_test`)."""
+    from .ddv_bit import built_in_test as bit
+
+    return bit(params, nominal)
+
+
 FAMILY = register_family(Family(
     name="ddv",
     params_type=DdvParams,
@@ -43,7 +50,7 @@ FAMILY = register_family(Family(
     bench=Bench(
         drive="current",
         channels=tuple((f"current_{j + 1}", 1.0) for j in range(N_COILS)),
-        rated="coils.i_max",
+        rated="coils.i_rated",
         power_circuit="sys1",
         spool_position="x_v",
         load_flow="Q_L_A1B1",
@@ -55,5 +62,6 @@ FAMILY = register_family(Family(
     ),
     default_params="ddv",
     make_closed_loop=closed_loop,
+    built_in_test=built_in_test,
     description="fault-tolerant direct-drive valve: four-coil force motor, shorts, elastoplastic friction (seed 003)",
 ))
