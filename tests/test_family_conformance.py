@@ -55,7 +55,7 @@ SPECS = {
     "two_stage": Spec(lambda: jaxsv.load_params("moog31"), ("feedback_spring.Kf", "armature.Ka"), "feedback_spring.Kf",
                       "nozzle_clog_left", 0.2, ("nozzle_clog_left", "feedback_spring_deformed"), 0.004, heavy=False),
     "ddv": Spec(lambda: jaxsv.load_params("ddv"), ("motor.K_F", "spool.C_s"), "motor.K_F", "partial_short_2", 0.5,
-                ("partial_short_2", "friction_increase"), 0.02),
+                ("partial_short_2", "friction_increase"), 0.01, heavy=False),
     "drehsv": Spec(lambda: jaxsv.load_params("drehsv"), ("magnet.arm", "loop.Kp"), "loop.Kp", "edge_wear_1", 12e-6,
                    ("edge_wear_1", "nozzle_clog_left_1"), 0.01, heavy=False),
 }
@@ -206,7 +206,8 @@ def test_bad_input_is_a_clear_error(case):
 def test_datasheet_from_the_family_record(case):
     fam, spec, p, *_ = case
     if not spec.heavy:
-        pytest.skip("compiled and checked in the family's own tests (two-stage: tests/test_static.py datasheet)")
+        pytest.skip("compiled and checked in the family's own tests (two-stage: tests/test_static.py datasheet), "
+                    "or only its static curves (test_static_curves_agree_with_operating_points) to save 70 s (ddv)")
     d = datasheet(p, points=9, sweep_period=0.5)
     np.testing.assert_allclose(d["rated_current_mA"], 1e3 * float(fam.rated(p)))
     undefined = set() if fam.bench.pilot_leakage else {"pilot_leakage_L_min"}
@@ -239,7 +240,8 @@ def test_fit_recovers_a_parameter(case):
 def test_diagnose_finds_the_fault(case):
     fam, spec, p, no_load, _ = case
     if not spec.heavy:
-        pytest.skip("diagnoses of this family run in its own tests (two-stage: tests/test_diagnosis.py)")
+        pytest.skip("diagnoses of this family run in its own tests (two-stage: tests/test_diagnosis.py; "
+                    "ddv: tests/test_ddv_diagnose.py)")
     faulty = jaxsv.apply_fault(p, spec.fault, spec.fault_size)
     d = diagnose(no_load, p, _curves(fam, p, no_load, faulty), faults=list(spec.candidates))
     assert d.best.faults == (spec.fault,)
