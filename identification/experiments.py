@@ -35,6 +35,7 @@ __all__ = ["OUTPUT_OF", "TimeDomain", "FrequencyDomain", "StaticCurveExperiment"
 
 OUTPUT_OF = {
     "current": "current",
+    **{f"current_{k}": f"i_{k}" for k in range(1, 5)},  # a coil's sensed current (multi-coil valves)
     "spool_position": "x_v",
     "ram_position": "x_p",
     "lvdt_voltage": "e_p",
@@ -129,7 +130,8 @@ class TimeDomain(eqx.Module):
 
         Args:
             inputs: system channel -> bench quantity (default: the drive channel from the
-                ``current`` or ``voltage`` column; ``reference`` from ``voltage`` in closed loop).
+                ``current`` or ``voltage`` column; ``reference`` from ``voltage`` in closed loop;
+                a multi-coil valve's channels ``current_1`` ... from the columns of those names).
             outputs: bench quantities to fit (default: every recognised output column).
             noise: bench quantity -> noise standard deviation (SI) (default: estimated from the
                 data's sample-to-sample differences, see :func:`noise_from_differences`).
@@ -137,12 +139,15 @@ class TimeDomain(eqx.Module):
         sig = history.signals
         if inputs is None:
             required = [n for n in system.input_names if n not in system.input_defaults]
-            if len(required) != 1:
+            if len(required) > 1 and all(n in sig for n in required):  # one column per channel (coil)
+                inputs = {n: n for n in required}
+            elif len(required) != 1:
                 raise ValueError(f"{type(system).__name__} has input channels {required}: say which bench column drives "
                                  "each (inputs={channel: quantity}), or use the family's bench systems (one command)")
-            channel = required[0]
-            quantity = {"current": "current", "voltage": "voltage", "reference": "voltage"}.get(channel, channel)
-            inputs = {channel: quantity}
+            else:
+                channel = required[0]
+                quantity = {"current": "current", "voltage": "voltage", "reference": "voltage"}.get(channel, channel)
+                inputs = {channel: quantity}
         missing = [q for q in inputs.values() if q not in sig]
         if missing:
             raise ValueError(f"{history.source}: no {missing} column for the input(s) {list(inputs)}; columns are {sorted(sig)}")

@@ -79,6 +79,8 @@ QUANTITIES: dict[str, tuple[str, tuple[str, ...]]] = {
     "coherence": ("1", (r"coh|coherence|gamma_?2?|γ_?2?|γ²",)),
     "amplitude": ("1", (r"(input_?|excitation_?|test_?|drive_?)?(amp|ampl|amplitude)", r"(input|excitation|drive)_?level")),
     "current": ("A", (r"i|current|(coil|cmd|command|input|drive|valve|test|torque_?motor)_?current|i_?(cmd|coil|in)|di",)),
+    # one current per coil of a multi-coil valve (DREHSV, DDV): "I1", "current_2", "Coil 3 current"
+    **{f"current_{k}": ("A", (rf"(i|current|coil_?current|i_?coil)_?{k}|coil_?{k}_?(current|i)",)) for k in range(1, 5)},
     "voltage": ("V", (r"u|e_?g|voltage|(coil|cmd|command|input|drive)_?voltage|v_?(ref|cmd|in)|u_?(ref|cmd|in)",)),
     "spool_position": ("m", (r"x_?v|x_?s|spool|spool_?(position|pos|displacement|disp|stroke|travel)",)),
     "ram_position": ("m", (r"x_?p|x_?a|ram|piston|actuator|(ram|actuator|act|piston|rod|cylinder|cyl)_?(position|pos|displacement|disp|stroke|travel)",)),

@@ -495,3 +495,23 @@ def test_inspect_errors_are_one_line_exit_2_nothing_written(tmp_path, capsys, te
     assert err.startswith("jaxsv: error: ") and message in err and "\n" not in err
     assert captured.out == ""
     assert sorted(tmp_path.iterdir()) == [tmp_path / "bad.csv"]
+
+
+def test_one_current_column_per_coil_drives_each_coil(tmp_path):
+    """A four-coil valve's record with one current column per coil (several spellings): each
+    column is that coil's quantity, drives its channel, and the bench's default system
+    channels are found without naming them (issue #12: readers for multi-coil valves)."""
+    from identification.experiments import TimeDomain
+    from jaxsv.systems import OpenLoop, PressureLoad
+    from jaxsv.valves.ddv import DirectDriveValve
+
+    rows = "\n".join(f"{k * 1e-3:g},{k},{2 * k},{3 * k},{4 * k},{0.01 * k}" for k in range(12))
+    path = write(tmp_path, "coils.csv", f"time (s),I1 (mA),current_2 (mA),Coil 3 current (mA),coil4 i (mA),spool (mm)\n{rows}\n")
+    (h,) = read_time_history(path)
+    for k in range(1, 5):
+        near(h.signals[f"current_{k}"], 1e-3 * k * np.arange(12))
+    valve = DirectDriveValve()
+    exp = TimeDomain.from_history(OpenLoop(valve, PressureLoad(valve.port_pairs)), h, noise={"spool_position": 1e-6})
+    assert sorted(exp.inputs) == [f"current_{k}" for k in range(1, 5)]
+    near(exp.inputs["current_3"](np.asarray(5e-3)), 15e-3)
+    assert list(exp.measured) == ["x_v"]
