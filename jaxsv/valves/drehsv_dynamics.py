@@ -38,11 +38,19 @@ def _sine_response(params, amplitude, frequency):
     G = params.loop.command_gain
     ts = jnp.linspace(0.0, PERIODS / frequency, SAMPLES)
     r = simulate(_LOOP, params, {"current": Sine(amplitude / G, frequency)}, ts, throw=False)
+    amp, phase = fundamental(ts, r["x_v"], frequency, ts >= 0.5 * PERIODS / frequency)
+    return amp / amplitude, phase, r.ok
+
+
+def fundamental(ts, y, frequency, keep):
+    """Amplitude [units of ``y``] and phase [deg] of the component of ``y`` at ``frequency`` [Hz]
+    against ``sin(2 pi f t)``: a least-squares fit of sin, cos and a constant over the samples
+    where ``keep`` is true (traceable)."""
     w = 2.0 * jnp.pi * frequency
-    keep = (ts >= 0.5 * PERIODS / frequency)[:, None]
-    basis = jnp.stack([jnp.sin(w * ts), jnp.cos(w * ts), jnp.ones_like(ts)], axis=1) * keep
-    c = jnp.linalg.lstsq(basis, r["x_v"] * keep[:, 0])[0]
-    return jnp.hypot(c[0], c[1]) / amplitude, jnp.rad2deg(jnp.arctan2(c[1], c[0])), r.ok
+    k = keep[:, None]
+    basis = jnp.stack([jnp.sin(w * ts), jnp.cos(w * ts), jnp.ones_like(ts)], axis=1) * k
+    c = jnp.linalg.lstsq(basis, y * keep)[0]
+    return jnp.hypot(c[0], c[1]), jnp.rad2deg(jnp.arctan2(c[1], c[0]))
 
 
 def sine_response(params, frequencies, amplitude=SINE_AMPLITUDE):
