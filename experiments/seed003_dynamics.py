@@ -61,6 +61,9 @@ def main():
     dc_drop = [20 * np.log10(resp["closed_loop"][0][k, 0] / resp["closed_loop"][0][0, 0]) for k in range(len(D.SHORTS))]
     k10 = list(FREQS["actuator"]).index(10.0)
     lag10 = [resp["actuator"][1][0, k10] - resp["actuator"][1][k, k10] for k in range(len(D.SHORTS))]
+    c10 = list(FREQS["closed_loop"]).index(10.0)
+    valve10 = [resp["closed_loop"][1][k, c10] for k in range(len(D.SHORTS))]
+    peak_dB = [20 * np.log10(resp["actuator"][0][k].max()) for k in range(len(D.SHORTS))]
 
     # figure: Bode plots of the three tests, and the hysteresis loops
     fig, ax = plt.subplots(2, 4, figsize=(17, 7))
@@ -117,7 +120,8 @@ def main():
 The direct-drive valve (parameter set `ddv`) normal and with total shorts on coils 1 and 1-2
 (`total_short_k` at 1). Produced by `python -m experiments.seed003_dynamics`
 (`jaxsv.valves.ddv_dynamics`); {sum(len(f) for f in FREQS.values()) * len(D.SHORTS)} sine tests
-and {i.shape[0]} hysteresis loops in four vmapped batches, {wall:.0f} s wall here (with compilation).
+and {i.shape[0]} hysteresis loops in four vmapped batches, {wall:.0f} s wall on the shared 2-core
+machine (mostly the four compilations of the implicit Kvaerno5 solve).
 
 **Tests.** Sine commands of {D.PERIODS} periods from rest, the amplitude and phase of the
 fundamental fitted over the last two: the open-loop valve (bench system, all four coils
@@ -136,6 +140,31 @@ definition); the low-frequency gain change is the ratio at {FREQS['closed_loop']
 
 Also {one} (the paper: with one short the actuator changes little below 5 Hz, more above 10 Hz).
 Outside 15 % of the paper: {", ".join(misses) or "none"}.
+
+**Where ours miss.** The extra phase lag of the actuator at 10 Hz with two shorts. The valve in
+its spool loop alone already lags {valve10[0] - valve10[2]:.0f} deg more at 10 Hz with two shorts
+({valve10[2]:.0f} against {valve10[0]:.0f} deg), about the paper's actuator figure, and the rod loop
+amplifies that lag near its own crossover: with two shorts its damping is worse (largest
+amplitude ratio {peak_dB[2]:+.2f} dB against {peak_dB[0]:+.2f} dB normal; the paper too says the
+damping worsens). The gains do not cure it: rod-loop gains `cylinder.K_x` 2.4, 2.8, 3.2 A/m gave
+55, 56, 58 deg, a sliding friction 0.25 to 1 um of `friction.z_sl` 54 to 58 deg (measured with
+this module); a 40 deg figure needs a valve whose two-short response loses less phase at 10 Hz
+than a 30 -> 10 Hz bandwidth drop brings in this model, and the paper gives its curves, not
+their values, to tell which. The closed-loop valve's normal bandwidth is at the 15 % edge: its
+ratio of normal to two-short bandwidth is {bw['closed_loop'][0] / bw['closed_loop'][2]:.1f} against the
+paper's 3, and `loop.Kp` trades one against the other (see its source in `ddv.toml`). The
+actuator's low-frequency amplitude ratio is {peak_dB[0]:+.2f} dB above unity normal: at 1 % of the
+stroke the spool moves some 10 um, comparable to the friction's dead band in the spool loop
+(2 K_fr z_sl over the loop's stiffness), so the rod loop overshoots a little.
+
+**Calibration** (`jaxsv/params/data/ddv.toml`, each reason in its `source`, marked REVISED):
+
+| parameter | reference file | now | for |
+|---|---|---|---|
+| `coils.R_c` | 16 ohm | 24 ohm | open-loop two-short bandwidth (the shorted coils' brake K_F K_b / R_c) |
+| `spool.C_s` | 700 N s/m | 600 N s/m | open-loop normal bandwidth with the friction |
+| `loop.Kp` | 407 A/m | 350 A/m | closed-loop valve bandwidths and low-frequency gain drop |
+| `cylinder.K_x` | 2.8 A/m | 3.2 A/m | actuator -45 deg bandwidths |
 
 **Fig. 7, hysteresis.** +-i_max on all four coils at 0.02 Hz, 1.25 periods from rest, the
 last period as the loop:

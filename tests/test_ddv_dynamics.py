@@ -24,7 +24,7 @@ def normal_and_two_shorts(ddv):
 
 
 def _responses(test, batch, freqs):
-    ratio, phase, ok = D.sine_response(test, batch, freqs, periods=2)  # the fit over the second period
+    ratio, phase, ok = D.sine_response(test, batch, freqs)
     assert bool(jnp.all(ok))
     return np.asarray(ratio), np.asarray(phase)
 

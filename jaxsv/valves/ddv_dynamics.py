@@ -32,7 +32,7 @@ from .ddv_family import FAMILY, actuator_loop, closed_loop
 from .drehsv_dynamics import bandwidths, crossing, fundamental
 
 STROKE = 50e-3  # m: the actuator's +- stroke (the paper gives none; shared/reference/params/ddv.toml)
-PERIODS = 4  # per sine test (default); the fit uses the last half
+PERIODS = 4  # per sine test; the fit uses the last two
 SAMPLES = 401
 # rtol 1e-4, atol 1e-6 of full scale: the sine-test amplitudes and phases agree with the
 # default 1e-6 / 1e-8 to 7 digits (measured, open loop 0.2-10 Hz, 0-2 shorts) in half the steps.
@@ -44,7 +44,7 @@ def _open_loop():
     return FAMILY.bench_systems()[0], "current", "x_v"
 
 
-#: test name -> (system factory, input channel, output, amplitude(p) in input units, output per input unit(p))
+#: test name -> (factory of (system, input channel, output), amplitude(p) [input unit], output per input unit(p))
 TESTS = {
     "open_loop": (_open_loop, lambda p: 0.2 * p.coils.i_max, lambda p: p.spool.x_max / p.coils.i_max),
     "closed_loop": (lambda: (closed_loop(), "current", "x_v"), lambda p: 0.1 * p.spool.x_max / p.loop.command_gain,
@@ -68,29 +68,28 @@ def with_total_shorts(params, counts=SHORTS):
     return jax.vmap(one)(m)
 
 
-def _sine_response(test, periods, params, frequency):
+def _sine_response(test, params, frequency):
     system, channel, output = _SYSTEMS[test]
     _, amplitude, gain = TESTS[test]
     a = amplitude(params)
-    ts = jnp.linspace(0.0, periods / frequency, SAMPLES)
+    ts = jnp.linspace(0.0, PERIODS / frequency, SAMPLES)
     r = simulate(system, params, {channel: Sine(a, frequency)}, ts, settings=SETTINGS, throw=False)
-    amp, phase = fundamental(ts, r[output], frequency, ts >= 0.5 * periods / frequency)
+    amp, phase = fundamental(ts, r[output], frequency, ts >= 0.5 * PERIODS / frequency)
     return amp / (a * gain(params)), phase, r.ok
 
 
-_sine_batch = jax.jit(jax.vmap(jax.vmap(_sine_response, (None, None, None, 0)), (None, None, 0, None)),
-                      static_argnums=(0, 1))
+_sine_batch = jax.jit(jax.vmap(jax.vmap(_sine_response, (None, None, 0)), (None, 0, None)), static_argnums=0)
 
 
-def sine_response(test, params, frequencies, periods=PERIODS):
+def sine_response(test, params, frequencies):
     """Amplitude ratio [-] and phase [deg] of the output against the command, and solver
     success, of the sine test ``test`` (a key of :data:`TESTS`), shape (cases, frequencies):
     one vmapped batch over ``params`` (a batch with a leading axis, e.g.
-    :func:`with_total_shorts`) and ``frequencies`` [Hz]; ``periods`` from rest, the fit over
-    the last half of them."""
+    :func:`with_total_shorts`) and ``frequencies`` [Hz]; :data:`PERIODS` periods from rest,
+    the fit over the last half of them."""
     if test not in TESTS:
         raise ValueError(f"unknown sine test {test!r}; known: {sorted(TESTS)}")
-    return _sine_batch(test, int(periods), params, jnp.asarray(frequencies, dtype=jnp.float64))
+    return _sine_batch(test, params, jnp.asarray(frequencies, dtype=jnp.float64))
 
 
 def valve_bandwidths(freqs, ratio, phase_deg):
@@ -107,12 +106,10 @@ def phase_bandwidth(freqs, phase_deg, level=-45.0):
 
 def _hysteresis(params, frequency, fraction, samples):
     system = _SYSTEMS["open_loop"][0]
-    T = 1.0 / frequency
-    ts = jnp.linspace(0.0, 1.25 * T, samples)  # from rest: a quarter period to +i_max, then one loop
-    i = fraction * params.coils.i_max * jnp.sin(2.0 * jnp.pi * frequency * ts)
-    r = simulate(system, params, {"current": Sine(fraction * params.coils.i_max, frequency)}, ts, settings=SETTINGS,
-                 throw=False)
-    return i, r["x_v"], r["M"], r.ok
+    ts = jnp.linspace(0.0, 1.25 / frequency, samples)  # from rest: a quarter period to +i_max, then one loop
+    command = Sine(fraction * params.coils.i_max, frequency)
+    r = simulate(system, params, {"current": command}, ts, settings=SETTINGS, throw=False)
+    return command(ts), r["x_v"], r["M"], r.ok
 
 
 _hysteresis_batch = jax.jit(jax.vmap(_hysteresis, (0, None, None, None)), static_argnums=3)
@@ -123,7 +120,10 @@ def hysteresis(params, frequency=0.02, fraction=1.0, samples=1001):
     ``frequency`` [Hz] (Fig. 7: +-i_max at 0.02 Hz) for a batch of ``params``: the command per
     coil ``i`` [A], the spool ``x_v`` [m] and the flux-summed current ``M`` [A] (the force at
     null is ``motor.K_F M``) over 1.25 periods from rest (shape (cases, samples)), and solver
-    success. The last ``4/5`` of the samples are one closed loop: :func:`loop_area`."""
+    success. The last ``4/5`` of the samples are one closed loop (:func:`one_loop`; ``samples - 1``
+    a multiple of 10 puts +i_max and -i_max on samples)."""
+    if samples < 11 or (samples - 1) % 10:
+        raise ValueError(f"hysteresis: samples = {samples}, needs 10 n + 1 (n >= 1) to sample the loop's ends")
     return _hysteresis_batch(params, jnp.asarray(frequency, jnp.float64), jnp.asarray(fraction, jnp.float64), samples)
 
 
