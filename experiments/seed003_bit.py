@@ -127,9 +127,10 @@ def main():
     ] + [f"| {s:.0%} | {1e3 * v:.0f} | {v / i_max:.2f} |" for s, v in all_coils.items()] + [
         "",
         "The paper: up to 3-4 times the maximum current, the more the smaller the short. Ours has "
-        "the trend, and is 4 x i_max at a 50 % short but 8-11 x at 20-5 %: a step of all four "
+        f"the trend, and is {all_coils[0.5] / i_max:.1f} x i_max at a 50 % short but "
+        f"{all_coils[0.2] / i_max:.1f}-{all_coils[0.05] / i_max:.1f} x at 20-5 %: a step of all four "
         "coils at once is the harshest manoeuvre (the paper does not say which one gave its "
-        "figure), and our current loops (233 Hz) are faster than its amplifiers may have been. "
+        "figure), and our current loops (about 240 Hz) may be faster than its amplifiers. "
         "The shorted turns carry the whole motor's flux change over their own resistance, so "
         "their current does not fall with the number of turns shorted.",
     ]
