@@ -43,6 +43,7 @@ class Bench:
         port_volume: dotted name of the blocked-port volume [m^3] (:class:`jaxsv.BlockedPorts`).
         coulomb_friction: dotted names of Coulomb friction forces [N], left out of linearisations
             at rest (a sliding spool's friction has no small-signal slope).
+        spool_travel: dotted name of the spool's travel to its stop [m] (plots mark it; ``None``: none).
 
     The static analysis speaks the bench's vocabulary (:data:`BENCH_OUTPUTS`): ``x_v``, ``Q_L``,
     ``P_L``, ``Q_supply``, ``Q_pilot``, ``Q_spool_supply``, ``current``; :meth:`aliases` maps each
@@ -63,6 +64,7 @@ class Bench:
     command: str = "current"
     port_volume: str = "ports.V_port"
     coulomb_friction: tuple[str, ...] = ()
+    spool_travel: str | None = None
 
     def aliases(self) -> dict[str, str]:
         """Bench vocabulary name -> the family's output name, where they differ."""

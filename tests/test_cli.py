@@ -89,6 +89,9 @@ def test_listings(capsys):
     assert "spool.Mv" in lines
     assert lines["pilot.xf0"][1] == "um" and 25 < float(lines["pilot.xf0"][0]) < 35  # bench units, not 2.9e-05 m
     assert lines["supply.pressure"] == ["20.6843", "MPa"]
+    assert run("params", "ddv") == 0  # array parameters (one per coil) list every entry
+    rows = {line.split()[0]: line.split()[1:] for line in capsys.readouterr().out.splitlines()[1:]}
+    assert rows["coils.R_c"][:5] == ["24", "24", "24", "24", "ohm"] and rows["coils.i_max"][:2] == ["125", "mA"]
 
 
 def test_console_script_help_and_clean_error(tmp_path):

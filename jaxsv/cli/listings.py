@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 
 def add_parser(sub) -> dict:
     f = sub.add_parser("faults", help="list the faults of a valve family with meaning, unit, range and FMEA data",
@@ -45,7 +47,9 @@ def run_params(a) -> int:
     pf = read_param_file(a.name)
     print(f"{pf.path}: {pf.meta.get('description', '')} (bench units; files and --bound take SI)")
     for item in table(pf.params):
-        unit = bench_unit(item.unit, float(item.value))
-        value, lo, hi = (in_bench_unit(v, item.unit, unit) for v in (float(item.value), *item.bounds))
-        print(f"  {item.name:28s} {value:<12.6g} {unit:11s} [{lo:g}, {hi:g}]  {pf.sources.get(item.name, '')}")
+        values = np.ravel(np.asarray(item.value, dtype=float))  # an array parameter (one per coil) lists each entry
+        unit = bench_unit(item.unit, float(np.max(np.abs(values))))
+        lo, hi = (in_bench_unit(v, item.unit, unit) for v in item.bounds)
+        shown = " ".join(f"{in_bench_unit(float(v), item.unit, unit):.6g}" for v in values)
+        print(f"  {item.name:28s} {shown:<12s} {unit:11s} [{lo:g}, {hi:g}]  {pf.sources.get(item.name, '')}")
     return 0

@@ -91,7 +91,7 @@ def _reads_as(spec, unit) -> bool:
 def run(a) -> int:
     import jax.numpy as jnp
 
-    from .. import io, plotting
+    from .. import io, parameters, plotting
     from ..family import get_family
     from ..simulate import SolverSettings, simulate, stopped_at
 
@@ -122,9 +122,11 @@ def run(a) -> int:
         names = ["current", "x_v", "x_p", "e_p"] if a.system == "closed-loop" else ["current", "x_f", "x_v", "Q_L"]
         if a.system == "open-loop" and a.ports == "blocked":
             names[-1] = "P_L"
+        names = [n for n in names if n in result.outputs]  # what this family's system outputs
         title = f"{params.name}: {a.system}, input {spec}" + (f", faults {', '.join(a.fault)}" if a.fault else "")
-        xv = float(params.spool.xv_max)
+        travel = get_family(params).bench.spool_travel
+        xv = None if travel is None else float(parameters.get(params, travel))
         plotting.plot_time_histories(result, names, a.plot, title=title, overwrite=a.overwrite,
-                                     limits={"x_v": (-xv, xv)}, limit_label="spool stop")
+                                     limits={} if xv is None else {"x_v": (-xv, xv)}, limit_label="spool stop")
         print(f"wrote {a.plot}")
     return 0

@@ -59,6 +59,7 @@ FAMILY = register_family(Family(
         command="current",
         port_volume="ports_1.V_port",
         coulomb_friction=("friction.K_fr",),
+        spool_travel="spool.x_max",
     ),
     default_params="ddv",
     make_closed_loop=closed_loop,

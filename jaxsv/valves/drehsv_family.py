@@ -46,6 +46,7 @@ FAMILY = register_family(Family(
         command="current",
         port_volume="ports_1.V_port",
         coulomb_friction=("spool.F_coulomb", "spool.F_stiction"),
+        spool_travel="spool.x_stop",
     ),
     default_params="drehsv",
     make_closed_loop=closed_loop,

@@ -28,6 +28,7 @@ FAMILY = register_family(Family(
         power_leakage="Q_spool_supply",
         coil_current="current",
         coulomb_friction=("spool.F_coulomb",),
+        spool_travel="spool.xv_max",
     ),
     default_params="moog31",
     make_closed_loop=_closed_loop,
