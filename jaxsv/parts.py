@@ -96,6 +96,12 @@ class Part(eqx.Module):
         sticking friction state): operating points and static curves hold them fixed."""
         return ()
 
+    @property
+    def held_states(self) -> tuple[str, ...]:
+        """Own states that linearisations hold too (a sticking friction contact; see
+        :attr:`jaxsv.system.System.held_states`)."""
+        return ()
+
     @abc.abstractmethod
     def scales(self, params, env) -> dict:
         """Typical magnitude of each own state [state units], all > 0."""
@@ -310,6 +316,10 @@ class CommandedValve(AbstractValve):
         return self.valve.preferred_solver
 
     @property
+    def held_states(self):
+        return self.valve.held_states
+
+    @property
     def fit_solver(self):
         return self.valve.fit_solver
 
@@ -391,6 +401,10 @@ class ValveWithElectronics(AbstractValve):
     @property
     def preferred_solver(self):
         return self.valve.preferred_solver
+
+    @property
+    def held_states(self):
+        return self.valve.held_states
 
     @property
     def fit_solver(self):

@@ -166,6 +166,14 @@ class System(eqx.Module):
         no unique steady state, so operating points hold them fixed."""
         return ()
 
+    @property
+    def held_states(self) -> tuple[str, ...]:
+        """States that linearisations hold at their operating-point value as well (a sticking
+        friction contact: its small-signal model would be a contact spring that a sliding
+        bench test never sees, with a singular mode where the contact point lies);
+        :func:`jaxsv.analysis.linearize` leaves them out by default."""
+        return ()
+
     def check_params(self, params) -> None:
         """Raise ``TypeError`` if ``params`` is not a parameter set this system can use."""
 

@@ -275,6 +275,11 @@ class _Assembly(System):
         layout = self._layout
         return tuple(e for part in (self.valve, self.load) for n in part.free_integrators for e in layout.entries(n))
 
+    @property
+    def held_states(self):
+        layout = self._layout
+        return tuple(e for part in self._parts() for n in part.held_states for e in layout.entries(n))
+
     def _contexts(self, params):
         circuits = circuit_contexts(self.valve, params)
         return circuits, {k: circuits[c] for k, c in self.valve.ports.items()}
@@ -466,6 +471,10 @@ class OutputAliases(System):
     @property
     def free_integrators(self):
         return self.system.free_integrators
+
+    @property
+    def held_states(self):
+        return self.system.held_states
 
     def check_params(self, params):
         self.system.check_params(params)

@@ -94,19 +94,20 @@ class StateSpace(eqx.Module):
 
 
 def linearize(system: System, params, op: OperatingPoint, *, inputs: Sequence[str] | None = None,
-              outputs: Sequence[str] | None = None, hold: Sequence[str] = ()) -> StateSpace:
+              outputs: Sequence[str] | None = None, hold: Sequence[str] | None = None) -> StateSpace:
     """Linear model of ``system`` about the operating point ``op`` (see
     :func:`jaxsv.analysis.operating_point`), by forward-mode automatic differentiation.
 
     Args:
         inputs: input channels to keep (default: all).
         outputs: outputs to keep (default: all of ``system.output_units``).
-        hold: states held at their operating-point value (their rows and columns left out),
-            e.g. ``system.free_integrators``: the states :func:`operating_point` holds, so that
-            the model's DC gain is the slope of its steady states. A sticking friction contact
-            (seed 003's elastoplastic state) makes ``A`` singular otherwise: the contact point
-            is wherever the spool stopped.
+        hold: states held at their operating-point value (their rows and columns left out);
+            default ``system.held_states`` (a sticking friction contact, seed 003's
+            elastoplastic state, which makes ``A`` singular otherwise: the contact point is
+            wherever the spool stopped). ``system.free_integrators`` holds what
+            :func:`operating_point` holds, so that the DC gain is the slope of the steady states.
     """
+    hold = tuple(getattr(system, "held_states", ()) if hold is None else hold)
     unknown = [n for n in hold if n not in system.state_names]
     if unknown:
         raise KeyError(f"cannot hold unknown state(s) {unknown}; states are {list(system.state_names)}")

@@ -83,6 +83,7 @@ class DirectDriveValve(AbstractValve):
         "z": State("m"),
     }
     free_integrators = ("z",)  # the sticking contact holds any deformation at rest
+    held_states = ("z",)  # and linearisations hold it: a sliding spool's friction has no small-signal slope
     # Measured (bench valve, 0.2 s step of 25 mA on four coils, rtol 1e-6): Tsit5 2,100 steps
     # healthy, 6,600-7,000 with a 1 % or 50 % short, and it fails (200,000 steps) at a 99 % or
     # total short, where a driven section of almost no turns follows its amplifier in
