@@ -21,13 +21,26 @@ and is charged the time at which it reaches jaxsv's error at its default toleran
 three calls, wall and CPU (all threads); compile times are reported and enter an end-to-end
 ratio. The last two lines name the strongest baseline and the ratio against it.
 
-    python -m experiments.benchmark_simulate            # 1000 variants
-    python -m experiments.benchmark_simulate --quick    # 200 variants, two gradient forms (about 2 min)
+Section 6 is the direct-drive valve (seed 003, issue #13) on its no-load bench: a 25 mA step of
+all four coils for 0.1 s over a grid of short fraction in coil 1 (0-0.9) x temperature (-40 to
+120 C), jaxsv's vmapped batch with its default solver (Kvaerno5) against the numba-compiled
+right-hand side (`experiments/numba_ddv.py`) under ``odeint`` (LSODA) and ``solve_ivp`` (Radau,
+BDF) over a process pool, each at the loosest tolerance of a half-decade sweep that reaches
+jaxsv's error on reference points of the grid, and against compiled fixed-step RK4 (numba
+``prange``) at the paper's 18.5 us step and at the step that reaches jaxsv's error. It prints its
+own ``baseline:`` (naming the DDV) and ``speedup:`` lines before the summary and writes
+`experiments/results/benchmark_simulate_ddv.md`; with ``--ddv-only`` it runs alone and its two
+lines are the last.
+
+    python -m experiments.benchmark_simulate            # 1000 variants, DDV grid 40 x 25
+    python -m experiments.benchmark_simulate --quick    # 200 variants, two gradient forms, DDV grid 10 x 10 (about 3 min)
+    python -m experiments.benchmark_simulate --ddv-only [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import multiprocessing as mp
 import os
 import time
@@ -41,8 +54,9 @@ import numpy as np  # noqa: E402
 from scipy.integrate import odeint, solve_ivp  # noqa: E402
 
 import jaxsv  # noqa: E402
+from experiments import numba_ddv as nd  # noqa: E402
 from experiments import numba_reference as nb  # noqa: E402
-from experiments.common import RESULTS, measure, timed  # noqa: E402
+from experiments.common import RESULTS, Timing, measure, timed, write_note  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
 from jaxsv import parameters as P  # noqa: E402
 from jaxsv.signals import Step  # noqa: E402
@@ -89,11 +103,14 @@ def compiled_solve(args):
     return np.vstack(out)
 
 
-def compiled_solve_cpu(args):
-    """:func:`compiled_solve` and the CPU seconds it took in its worker process."""
+def cpu_timed(fn, args):
+    """``fn(args)`` and the CPU seconds it took in its (worker) process."""
     c0 = time.process_time()
-    z = compiled_solve(args)
+    z = fn(args)
     return z, time.process_time() - c0
+
+
+compiled_solve_cpu = functools.partial(cpu_timed, compiled_solve)
 
 
 def interpreted_radau(values, rtol):
@@ -118,7 +135,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="200 variants, two gradient forms (about two minutes)")
     ap.add_argument("--batch", type=int, default=None, help="number of variants [1000, quick 200]")
+    ap.add_argument("--ddv-only", action="store_true", help="only section 6, the direct-drive valve's batch")
     a = ap.parse_args()
+    if a.ddv_only:
+        _ddv(a.quick)
+        return
     n_batch = a.batch or (200 if a.quick else 1000)
     rng = np.random.default_rng(0)
 
@@ -232,6 +253,7 @@ def main():
 
     grad_ratio = _gradients(p0, system, sig, ts, a.quick)
     _profile(system, p0, Pv, sc, x0, table)
+    _ddv(a.quick)
 
     speedup = w_s / jb.wall
     print(f"\nsummary: one solve at equal error {t_jax1 * 1e3:.1f} ms against the compiled loop's {matched['numba tsit5 loop'] * 1e3:.1f} ms "
@@ -327,6 +349,189 @@ def _gradients(p0, system, sig, ts, quick):
         print(f"   {label:42s} {t_g * 1e3:9.1f} ms   {t_g / t_fwd:5.2f}x the forward solve   (differs from the first by {agree:.0e})")
         grad_ratio = t_g / t_fwd if grad_ratio is None else min(grad_ratio, t_g / t_fwd)
     return grad_ratio
+
+
+# ---- 6. the direct-drive valve (seed 003): a batch over short fraction x temperature --------------
+
+DDV_COMMAND = 0.025  # A: the step of all four coils' commands, from rest at t = 0
+DDV_DT, DDV_EVERY = 18.5e-6, 27  # the paper's RK4 step [s]; an output every 27 steps (0.4995 ms)
+DDV_TS = np.arange(201) * DDV_EVERY * DDV_DT  # 0 to 99.9 ms on the RK4 step grid
+DDV_SWEEP = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8)  # half decades; atol = rtol * 1e-2 as jaxsv
+DDV_METHODS = {"odeint": "odeint LSODA", "Radau": "solve_ivp Radau", "BDF": "solve_ivp BDF"}
+DDV_REFINE = (1, 2, 4, 8, 16, 32, 64)  # RK4 steps DDV_DT / refine tried for jaxsv's error
+DDV_RK4_TIMED = 100  # points the refined RK4 is timed on (fixed steps: every point costs the same)
+
+
+def ddv_variant(p, short, temperature_C):
+    """The DDV with a fraction ``short`` of coil 1's turns shorted, oil and motor at ``temperature_C``."""
+    p = jaxsv.apply_fault(p, "partial_short_1", short)
+    return P.replace(p, "supply1.temperature", temperature_C + 273.15)
+
+
+def ddv_solve(args):
+    """One compiled-RHS scipy solve of the DDV step: (parameter vector, method, rtol) -> scaled
+    states at DDV_TS (``odeint`` is LSODA; Radau and BDF get the compiled Jacobian)."""
+    Pv, method, rtol = args
+    extra = (Pv, nd.state_scales(Pv), np.full(nd.N_COILS, DDV_COMMAND))
+    z0 = np.zeros(nd.N_STATES)
+    if method == "odeint":
+        z, info = odeint(nd.scaled_rhs, z0, DDV_TS, args=extra, Dfun=nd.scaled_jacobian, rtol=rtol, atol=rtol * 1e-2,
+                         mxstep=500000, full_output=True)
+        if info["message"] != "Integration successful.":
+            raise RuntimeError(f"odeint failed: {info['message']}")
+        return z
+    sol = solve_ivp(lambda t, z: nd.scaled_rhs(z, t, *extra), (0.0, DDV_TS[-1]), z0, method=method, t_eval=DDV_TS,
+                    rtol=rtol, atol=rtol * 1e-2, jac=lambda t, z: nd.scaled_jacobian(z, t, *extra))
+    if not sol.success:
+        raise RuntimeError(f"scipy {method} failed: {sol.message}")
+    return sol.y.T
+
+
+ddv_solve_cpu = functools.partial(cpu_timed, ddv_solve)
+
+
+def ddv_rk4(Pb, refine=1):
+    """Compiled RK4 over the parameter vectors ``Pb`` at the step DDV_DT / refine: scaled states at DDV_TS."""
+    every = DDV_EVERY * refine
+    return nd.rk4_batch(np.zeros((Pb.shape[0], nd.N_STATES)), (DDV_TS.size - 1) * every, every, DDV_DT / refine, Pb,
+                        nd.state_scales(Pb), np.full(nd.N_COILS, DDV_COMMAND))
+
+
+def _pool_timing(pool, jobs, repeat=3) -> Timing:
+    """Median wall seconds of ``repeat`` pool maps of :func:`ddv_solve` over ``jobs``, the median
+    of the workers' CPU seconds, and the last results stacked."""
+    walls, cpus, done = [], [], None
+    for _ in range(repeat):
+        w0 = time.perf_counter()
+        done = pool.map(ddv_solve_cpu, jobs, chunksize=max(1, len(jobs) // (8 * CORES)))
+        walls.append(time.perf_counter() - w0)
+        cpus.append(sum(c for _, c in done))
+    return Timing(float(np.median(walls)), float(np.median(cpus)), np.stack([z for z, _ in done]))
+
+
+def _jaxsv_batch(system, batch, sig, ts, settings, scales):
+    """jaxsv's vmapped batch: (first call's wall seconds, :class:`Timing` of warm calls, scaled states)."""
+    run = lambda: jaxsv.simulate_batch(system, batch, sig, ts, settings=settings)
+    t0 = time.perf_counter()
+    jax.block_until_ready(run())
+    first = time.perf_counter() - t0
+    tm = measure(run, repeat=3)
+    return first, tm, np.asarray(tm.result.states) / scales[:, None, :]
+
+
+def _ddv(quick):
+    lines = []
+
+    def say(text=""):
+        print(text)
+        lines.append(text)
+
+    n_s, n_T = (10, 10) if quick else (40, 25)
+    p0 = jaxsv.load_params("ddv")
+    system = jaxsv.get_family("ddv").bench_systems()[0]  # no load; its input `current` drives the four coils alike
+    S, Tc = (a.ravel() for a in np.meshgrid(np.linspace(0.0, 0.9, n_s), np.linspace(-40.0, 120.0, n_T), indexing="ij"))
+    n = S.size
+    batch = jax.vmap(lambda s, T: ddv_variant(p0, s, T))(jnp.asarray(S), jnp.asarray(Tc))
+    Pb = nd.parameter_vectors(batch)
+    Sb = nd.state_scales(Pb)
+    sig, ts = Step(DDV_COMMAND, start=0.0), jnp.asarray(DDV_TS)
+    settings = jaxsv.SolverSettings()
+    say(f"\n6. direct-drive valve (seed 003), no-load bench, {DDV_COMMAND * 1e3:.0f} mA step of all four coils for "
+        f"{DDV_TS[-1] * 1e3:.1f} ms ({DDV_TS.size} outputs): {n} points = short fraction of coil 1 0-0.9 ({n_s}) x "
+        f"temperature -40..120 C ({n_T}); load average {os.getloadavg()[0]:.1f}, {CORES} cores")
+
+    # jaxsv: the vmapped batch with the valve's own solver at its default tolerances
+    nb_first = timed(lambda: ddv_solve((Pb[0], "odeint", 1e-6)))[0]  # numba compile or its on-disk cache
+    jax_first, jb, zj = _jaxsv_batch(system, batch, sig, ts, settings, Sb)
+    steps = np.asarray(jb.result.num_steps)
+
+    # reference points: the grid's corners and middle, Radau at rtol 1e-11 on the compiled RHS
+    ref = [a * n_T + b for a, b in ((0, 0), (0, n_T - 1), (n_s - 1, 0), (n_s - 1, n_T - 1), (n_s // 2, n_T // 2))]
+    z_ref = np.stack([ddv_solve((Pb[i], "Radau", 1e-11)) for i in ref])
+    ref_check = float(np.max(np.abs(np.stack([ddv_solve((Pb[i], "odeint", 1e-12)) for i in ref]) - z_ref)))
+    err = lambda Z: np.max(np.abs(Z - z_ref), axis=(1, 2))  # per reference point, scaled states
+    e_jax = err(zj[ref])
+    target = float(np.max(e_jax))
+    say(f"   jaxsv: {system.default_solver}, rtol {float(settings.rtol):g}, {int(np.sum(np.asarray(jb.result.ok)))}/{n} solved, "
+        f"steps mean {steps.mean():.0f} max {steps.max()} (lock-step efficiency {steps.mean() / steps.max():.2f})")
+    say(f"   error = max |z - z_ref| on scaled states at {len(ref)} reference points (corners and middle of the grid; z_ref: "
+        f"Radau rtol 1e-11, compiled RHS; against LSODA rtol 1e-12 {ref_check:.1e}); jaxsv's {target:.1e}")
+
+    # scipy on the compiled RHS: the loosest tolerance of the sweep that reaches jaxsv's error there
+    say(f"   sweep on the reference points (error; wall ms for the {len(ref)} solves, one process):")
+    say(f"   {'method':16s}" + "".join(f" {r:>8.0e}" for r in DDV_SWEEP))
+    chosen = {}
+    for m, label in DDV_METHODS.items():
+        rows = []
+        for r in DDV_SWEEP:
+            t0 = time.perf_counter()
+            e = float(np.max(err(np.stack([ddv_solve((Pb[i], m, r)) for i in ref]))))
+            rows.append((r, e, time.perf_counter() - t0))
+        chosen[m] = next((r for r, e, _ in rows if e <= target), DDV_SWEEP[-1])
+        say(f"   {label:16s}" + "".join(f" {e:8.1e}" for _, e, _ in rows))
+        say(f"   {'':16s}" + "".join(f" {w * 1e3:8.1f}" for _, _, w in rows))
+    results, traj = [("jaxsv vmap, one batch", jb.wall, jb.cpu, e_jax, n)], {}
+    with mp.get_context("spawn").Pool(CORES) as pool:
+        pool.map(ddv_solve, [(Pb[0], m, 1e-6) for m in DDV_METHODS for _ in range(CORES)])  # workers import, load numba's cache
+        for m, label in DDV_METHODS.items():
+            tm = _pool_timing(pool, [(Pb[i], m, chosen[m]) for i in range(n)])
+            traj[m] = tm.result
+            results.append((f"{label} (rtol {chosen[m]:g}), {CORES} processes", tm.wall, tm.cpu, err(tm.result[ref]), n))
+
+    # compiled fixed-step RK4: at the paper's step, and at the first step DDV_DT / refine reaching jaxsv's error
+    t0 = time.perf_counter()
+    ddv_rk4(Pb[:2])
+    rk4_first = time.perf_counter() - t0
+    rk = measure(lambda: ddv_rk4(Pb), repeat=3)
+    e_rk4 = err(np.where(np.isfinite(rk.result[ref]), rk.result[ref], np.inf))
+    results.append((f"numba RK4 dt {DDV_DT * 1e6:g} us, prange on {CORES} cores", rk.wall, rk.cpu, e_rk4, n))
+    refine = next((k for k in DDV_REFINE if np.max(err(ddv_rk4(Pb[ref], k))) <= target), None)
+    if refine is not None:
+        sub = np.linspace(0, n - 1, min(n, DDV_RK4_TIMED)).astype(int)
+        rkm = measure(lambda: ddv_rk4(Pb[sub], refine), repeat=3)
+        w_matched = rkm.wall * n / sub.size  # fixed steps: every point costs the same
+        results.append((f"numba RK4 dt {DDV_DT / refine * 1e6:.3g} us, prange on {CORES} cores*", w_matched,
+                        rkm.cpu * n / sub.size, err(ddv_rk4(Pb[ref], refine)), sub.size))
+    # jaxsv's own RK4 at the paper's step (SolverSettings(solver="rk4", dt=18.5e-6)), the same vmapped batch
+    rk4_settings = jaxsv.SolverSettings(solver="rk4", dt=DDV_DT, max_steps=(DDV_TS.size - 1) * DDV_EVERY + 10)
+    jax_rk4_first, j4, z_j4 = _jaxsv_batch(system, batch, sig, ts, rk4_settings, Sb)
+    results.append((f"jaxsv vmap, rk4 dt {DDV_DT * 1e6:g} us", j4.wall, j4.cpu, err(np.where(np.isfinite(z_j4[ref]), z_j4[ref], np.inf)), n))
+
+    say(f"   {'method':46s} {'wall [s]':>9s} {'CPU [s]':>9s} {'per sim [ms]':>13s} {'max error':>10s}  errors at the reference points")
+    for name, w, c, e, _ in results:
+        say(f"   {name:46s} {w:9.2f} {c:9.2f} {w / n * 1e3:13.3f} {np.max(e):10.1e}  " + " ".join(f"{x:.0e}" for x in e))
+    if refine is not None:
+        say(f"   * timed on {min(n, DDV_RK4_TIMED)} points spread over the grid, scaled to {n} (fixed steps: every point costs the same)")
+    else:
+        say(f"   RK4 does not reach jaxsv's error at any step down to {DDV_DT / DDV_REFINE[-1] * 1e6:.2g} us")
+    # over the whole grid, against odeint's batch (its error at the reference points above)
+    dev = lambda Z: np.max(np.where(np.isfinite(Z), np.abs(Z - traj["odeint"]), np.inf), axis=(1, 2))
+    d_jax, d_rk4 = dev(zj), dev(rk.result)
+    bad = d_rk4 > 1e-3
+    say(f"   over all {n} points against odeint's batch: jaxsv within {d_jax.max():.1e}; RK4 at {DDV_DT * 1e6:g} us off by more "
+        f"than 1e-3 of a state's scale at {int(bad.sum())}/{n} points" +
+        (f" (short fractions {S[bad].min():.2f}-{S[bad].max():.2f}, up to {d_rk4.max():.1e}; within {d_rk4[~bad].max():.1e} "
+         f"where it holds)" if bad.any() else f" (within {d_rk4.max():.1e})"))
+
+    jw, jc = jb.wall, jb.cpu
+    scipy_rows = results[1:1 + len(DDV_METHODS)]
+    strongest = min(scipy_rows, key=lambda row: row[1])
+    say("   ratios are the baseline's time over jaxsv's (above 1: jaxsv is faster)")
+    say(f"   jaxsv against {strongest[0]}: wall {strongest[1] / jw:.3f}x, per core-second {strongest[2] / jc:.3f}x; against RK4 at "
+        f"{DDV_DT * 1e6:g} us: wall {rk.wall / jw:.3f}x, per core-second {rk.cpu / jc:.3f}x"
+        + (f"; against RK4 at jaxsv's error: wall {w_matched / jw:.3f}x" if refine is not None else ""))
+    say(f"   jaxsv's own rk4 at {DDV_DT * 1e6:g} us takes {j4.wall / jw:.3f}x the wall time of its {system.default_solver} "
+        f"(first call {jax_rk4_first:.1f} s)")
+    say(f"   compile: jaxsv batch {jax_first - jw:.1f} s (first call {jax_first:.1f} s: end to end against "
+        f"{strongest[0].split(' (')[0]} with its numba first call {strongest[1] + nb_first:.2f} s, "
+        f"{(strongest[1] + nb_first) / jax_first:.3f}x); numba first calls "
+        f"{nb_first:.1f} s (scipy RHS+Jacobian) and {rk4_first:.1f} s (RK4 batch), compile or on-disk cache load")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    write_note(RESULTS / "benchmark_simulate_ddv.md", f"benchmark_simulate, section 6: the direct-drive valve batch ({n} points)",
+               "Output of `python -m experiments.benchmark_simulate --ddv-only" + (" --quick" if quick else "") +
+               f"` (jaxsv {jaxsv.__version__}, jax {jax.__version__}, {CORES} cores).\n\n```\n" + "\n".join(lines).strip("\n") + "\n```")
+    print(f"baseline: DDV batch of {n}, {strongest[0]}, numba-compiled right-hand side and Jacobian, matched error")
+    print(f"speedup: {strongest[1] / jw:.3f}x")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 closed loop (experiments/numba_reference.py) against jaxsv's own right-hand side at random
 states, and its Tsit5 loop against jaxsv's solve and against a tight reference."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -79,3 +80,61 @@ def test_compiled_open_loop_equals_jaxsv_with_its_load_flow(vectors):
     z, ok = nb.operating_point(x0 / scale, Pv, scale, 2e-3)
     op = operating_point(system, p, {"current": 2e-3})
     assert ok and np.max(np.abs(z - np.asarray(op.x) / scale)) < 1e-8
+
+
+def _ddv_case(short, temperature_K, connected=1.0, hardover=0.0):
+    from jaxsv import parameters as P
+
+    p = jaxsv.apply_fault(jaxsv.load_params("ddv"), "partial_short_1", short)
+    p = P.replace(P.replace(p, "supply1.temperature", temperature_K), "coils.connected[2]", connected)
+    return P.replace(p, "coils.hardover[1]", hardover)
+
+
+@pytest.fixture(scope="module")
+def ddv_bench():
+    """The DDV's no-load bench system and its right-hand side, jitted once for every case (an eager call costs ~0.7 s)."""
+    system = jaxsv.get_family("ddv").bench_systems()[0]
+    return system, jax.jit(system.rhs)
+
+
+def test_compiled_ddv_rhs_equals_jaxsv_rhs_at_random_states_and_parameters(ddv_bench):
+    from experiments import numba_ddv as nd
+
+    system, rhs = ddv_bench
+    assert system.state_names == tuple(f"{s}[{j}]" for s in "ik" for j in range(4)) + ("x_v", "v_v", "z")
+    rng = np.random.default_rng(11)
+    d = np.empty(nd.N_STATES)
+    # healthy, partial shorts, a total short, and an open coil with a half-blended hardover, at random temperatures
+    for short, connected, hardover in ((0.0, 1.0, 0.0), (0.2, 1.0, 0.0), (0.9, 1.0, 0.0), (1.0, 1.0, 0.0), (0.5, 0.3, 0.5)):
+        p = _ddv_case(short, rng.uniform(233.15, 393.15), connected, hardover)
+        Pv = nd.parameter_vectors(p)
+        scale = nd.state_scales(Pv)
+        np.testing.assert_allclose(np.asarray(system.state_scales(p)), scale, rtol=1e-14)
+        for _ in range(4):
+            x = scale * rng.uniform(-0.6, 0.6, nd.N_STATES)
+            command = rng.uniform(-0.1, 0.1)
+            nd.rhs(x, np.full(4, command), Pv, d)
+            dj = np.asarray(rhs(0.0, jnp.asarray(x), {"current": command, "load_pressure": 0.0}, p))
+            assert np.max(np.abs(d - dj) / (np.abs(dj) + scale)) < 1e-10
+
+
+def test_compiled_ddv_rk4_step_is_classical_rk4_of_jaxsv_rhs(ddv_bench):
+    from experiments import numba_ddv as nd
+
+    _, rhs = ddv_bench
+    p = _ddv_case(0.3, 300.0)
+    Pv = nd.parameter_vectors(p)
+    scale = nd.state_scales(Pv)
+    z0 = np.random.default_rng(5).uniform(-0.3, 0.3, nd.N_STATES)
+    dt, command = 18.5e-6, 0.02
+    f = lambda z: np.asarray(rhs(0.0, jnp.asarray(z * scale), {"current": command, "load_pressure": 0.0}, p)) / scale
+    k1 = f(z0)
+    k2 = f(z0 + dt / 2 * k1)
+    k3 = f(z0 + dt / 2 * k2)
+    k4 = f(z0 + dt * k3)
+    z1 = z0 + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)  # Kutta's tableau on jaxsv's own field
+    out = nd.rk4_solve(z0, 2, 1, dt, Pv, scale, np.full(4, command))
+    np.testing.assert_allclose(out[1], z1, rtol=1e-10, atol=1e-12)
+    # the batch over cores gives the single solve's result; outputs every `every` steps
+    zb = nd.rk4_batch(np.stack([z0, z0]), 2, 2, dt, np.stack([Pv, Pv]), np.stack([scale, scale]), np.full(4, command))
+    np.testing.assert_array_equal(zb[1, 1], out[2])
