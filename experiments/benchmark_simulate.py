@@ -33,8 +33,8 @@ own ``baseline:`` (naming the DDV) and ``speedup:`` lines before the summary and
 lines are the last.
 
     python -m experiments.benchmark_simulate            # 1000 variants, DDV grid 40 x 25
-    python -m experiments.benchmark_simulate --quick    # 200 variants, two gradient forms, DDV grid 10 x 10 (about 3 min)
-    python -m experiments.benchmark_simulate --ddv-only [--quick]
+    python -m experiments.benchmark_simulate --quick    # 200 variants, two gradient forms, DDV grid 10 x 10
+    python -m experiments.benchmark_simulate --ddv-only [--quick]   # section 6 alone (about 11 min, quick 3 min, on 2 loaded cores)
 """
 
 from __future__ import annotations
