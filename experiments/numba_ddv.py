@@ -72,9 +72,9 @@ def rhs(x, i_com, P, d):
     # eqs. 5-7 per branch b (0-3 driven, 4-7 shorted): c_b [g_b (R i_b + K_b v) + sum_q L_bq di_q/dt - V_b]
     # + (1 - c_b) [L_self di_b/dt + R i_b] = 0, L_bq = g_b g_q L_m + delta_bq own_b L_l; written
     # (D + u w^T) r = rhs_b with D_b = c_b own_b L_l + (1 - c_b) L_self, u_b = c_b g_b, w_q = L_m g_q
-    Dinv_b = np.empty(2 * N_COILS)
-    u = np.empty(2 * N_COILS)
-    wq = np.empty(2 * N_COILS)
+    y = np.empty(2 * N_COILS)  # D^-1 (right side)
+    u = np.empty(2 * N_COILS)  # D^-1 u
+    w = np.empty(2 * N_COILS)
     M = 0.0
     for b in range(2 * N_COILS):
         j = b % N_COILS
@@ -89,19 +89,18 @@ def rhs(x, i_com, P, d):
         R = P[R_C + j] * heat
         cur = x[b]
         M += g * cur
-        Dinv_b[b] = cb * (V - (g + TURN_FLOOR**2) * R * cur - g * K_b * v) - (1.0 - cb) * R * cur  # the right side, first
-        dg = cb * own * L_l + (1.0 - cb) * P[L_SELF]
-        u[b] = cb * g / dg  # D^-1 u
-        Dinv_b[b] /= dg  # D^-1 b
-        wq[b] = P[L_MUT] * g
+        D = cb * own * L_l + (1.0 - cb) * P[L_SELF]
+        y[b] = (cb * (V - (g + TURN_FLOOR**2) * R * cur - g * K_b * v) - (1.0 - cb) * R * cur) / D
+        u[b] = cb * g / D
+        w[b] = P[L_MUT] * g
     # Sherman-Morrison: r = D^-1 b - D^-1 u (w . D^-1 b) / (1 + w . D^-1 u)
     num = den = 0.0
     for b in range(2 * N_COILS):
-        num += wq[b] * Dinv_b[b]
-        den += wq[b] * u[b]
+        num += w[b] * y[b]
+        den += w[b] * u[b]
     f = num / (1.0 + den)
     for b in range(2 * N_COILS):
-        d[b] = Dinv_b[b] - u[b] * f
+        d[b] = y[b] - u[b] * f
     # force motor (eq. 4): two axial gaps, magnet MMF i_W tau and coil MMF M
     F0 = P[K_M] * P[GAP] / (4.0 * P[BETA])
     m = M / (P[K_M] * P[GAP] / (P[BETA] * P[K_F]) * tau)
