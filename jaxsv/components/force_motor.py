@@ -38,7 +38,9 @@ changes the physics by less than ``1 %``. A driven section's floor is larger,
 ``(g^4 + eps_d^4)^(1/2) L_l`` with ``eps_d = 0.1`` (5e-5 of a healthy coil's own term): a
 totally shorted coil's amplifier then drives its dead short with a 0.3 us time constant
 instead of 30 ps, which an implicit solver's Newton iteration survives when the amplifier
-saturates; it changes nothing the valve feels (the section has no turns). The 8 x 8 system is solved in plain XLA (:func:`jaxsv.linalg.solve`, differentiable).
+saturates; it changes nothing the valve feels (the section has no turns). The 8 x 8 system is
+a positive diagonal plus the rank-one flux-summed term, solved exactly by the Sherman-Morrison
+formula (differentiable, no factorisation).
 
 Failures per coil: ``short`` (continuous, eqs. 6-7), ``connected`` (open circuit at 0: the row
 of the driven section blends into ``L_self di/dt = -R_c i``, so no current flows and the
@@ -53,7 +55,6 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from ..linalg import solve
 from ..parameters import Section, parameter
 
 __all__ = ["ForceMotor", "DirectDriveCoils", "TURN_FLOOR", "DRIVEN_FLOOR", "N_COILS", "own_dispersion"]
@@ -145,10 +146,12 @@ class DirectDriveCoils(Section):
         c = jnp.concatenate([self.connected, jnp.ones(N_COILS)])  # row weight: open circuit on driven rows
         V = jnp.concatenate([self.amplifier_voltage(i_com, i), jnp.zeros(N_COILS)])
         cur = jnp.concatenate([i, k])
-        A_circ = self.L_mutual * g[:, None] * g[None, :] + jnp.diag(own_dispersion(g) * L_l)
-        A = c[:, None] * A_circ + jnp.diag((1.0 - c) * self.L_self)
+        # A = diag(c) (L_m g g^T + diag(own L_l)) + diag((1 - c) L_self): a positive diagonal plus
+        # the rank-one flux-summed term, solved exactly by Sherman-Morrison
+        d = c * own_dispersion(g) * L_l + (1.0 - c) * self.L_self
+        u = c * self.L_mutual * g
         b = c * (V - (g + TURN_FLOOR**2) * R8 * cur - g * K_b * v) - (1.0 - c) * R8 * cur
-        rates = solve(A, b)
+        rates = b / d - (u / d) * jnp.dot(g, b / d) / (1.0 + jnp.dot(g, u / d))
         return rates[:N_COILS], rates[N_COILS:]
 
     def voltages(self, i, i_com):
