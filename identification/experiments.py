@@ -250,7 +250,7 @@ class StaticCurveExperiment(eqx.Module):
     value (``nodes``; a bench file of 52,000 rows at a 0.01 mA resolution has a few thousand).
 
     A point whose steady state did not converge, or converged outside the physical pressure
-    range of its circuits (:func:`jaxsv.analysis.static.physical_pressures`), has a NaN residual: a fit
+    range of its circuits (:func:`jaxsv.analysis.static_curves.physical_pressures`), has a NaN residual: a fit
     refuses such a start (:meth:`failure` says where) and rejects steps that lead there, so
     it never takes a non-converged steady state as data."""
 
@@ -279,7 +279,7 @@ class StaticCurveExperiment(eqx.Module):
         ``J`` held constant: at convergence its value is ``x*`` and its derivative the implicit
         function theorem's ``-J^-1 df/dp`` (as in :func:`jaxsv.analysis.operating_point`)."""
         from jaxsv.analysis.operating_point import _RATE_SCALE
-        from jaxsv.analysis.static import physical_pressures, steady_states
+        from jaxsv.analysis.static_curves import physical_pressures, steady_states
         from jaxsv.linalg import solve
 
         frozen = jax.lax.stop_gradient(params)

@@ -17,6 +17,7 @@ import jaxsv
 from jaxsv import cli, units
 from jaxsv.analysis import static as st
 from jaxsv.analysis.datasheet import DATASHEET_KEYS, datasheet
+from jaxsv.analysis.static_figures import _interp_zero
 from jaxsv.systems import hydraulic_context
 
 pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
@@ -211,7 +212,7 @@ def test_quasi_static_matches_steady_without_friction(moog31, healthy):
     raw = st.quasi_static_sweep(st.bench_systems(jaxsv.TwoStageValve(drive="current"))[0], moog31, compensate_lag=False)
     rate = 4 * ir / 2.0
     for b, sign in ((raw.up, 1.0), (raw.down, -1.0)):
-        shift = float(st._interp_zero(b.current, b["Q_L"]) if sign > 0 else st._interp_zero(b.current[::-1], b["Q_L"][::-1]))
+        shift = float(_interp_zero(b.current, b["Q_L"]) if sign > 0 else _interp_zero(b.current[::-1], b["Q_L"][::-1]))
         np.testing.assert_allclose(sign * shift, rate * lag, rtol=0.1)
 
 
@@ -224,8 +225,8 @@ def test_slide_binding_opens_a_hysteresis_loop_that_grows(moog31, bench, healthy
         sw = st.quasi_static_sweep(bench[0], jaxsv.apply_fault(moog31, "slide_binding", fc))
         h[fc] = float(st.hysteresis(sw, ir))
         # the up branch needs more current than the down branch for the same flow
-        assert float(st._interp_zero(sw.up.current, sw.up["Q_L"])) > 0 > float(
-            st._interp_zero(sw.down.current[::-1], sw.down["Q_L"][::-1]))
+        assert float(_interp_zero(sw.up.current, sw.up["Q_L"])) > 0 > float(
+            _interp_zero(sw.down.current[::-1], sw.down["Q_L"][::-1]))
     h0 = float(healthy.figures.hysteresis)
     assert h0 < 5e-4 < 5e-3 < h[1.0] < h[3.0]
     np.testing.assert_allclose(h[3.0] / h[1.0], 3.0, rtol=0.1)

@@ -18,18 +18,9 @@ from ..family import get_family
 from ..parameters import require_x64
 from .frequency import servo_metrics
 from .operating_point import _RATE_SCALE, OperatingPointError
-from .static import (
-    _drive_per_ampere,
-    _rest_inputs,
-    _without_coulomb_friction,
-    bench_systems,
-    drive_channel,
-    flow_curve,
-    flow_figures,
-    linear_model,
-    rated_current,
-    static_characteristics,
-)
+from .quasi_static import _without_coulomb_friction
+from .static_curves import _drive_per_ampere, _rest_inputs, bench_systems, drive_channel, flow_curve, linear_model, rated_current
+from .static_figures import flow_figures, static_characteristics
 
 __all__ = ["datasheet", "DATASHEET_KEYS", "DATASHEET_UNITS", "RATED_FLOW_DROP"]
 

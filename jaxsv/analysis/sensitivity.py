@@ -97,7 +97,7 @@ def valve_figures(params, *, freq_Hz: Sequence[float] = (10.0, 50.0, 100.0, 200.
     at the nominal ``params`` so the coefficients are differentiable.
     """
     from ..family import bench_systems, get_family
-    from .static import _drive_per_ampere, drive_channel
+    from .static_curves import _drive_per_ampere, drive_channel
 
     fam = get_family(params)
     open_ports, blocked = fam.bench_systems() if drive in (None, fam.bench.drive) else bench_systems(fam.valve(drive))

@@ -142,6 +142,7 @@ def run_static(a) -> int:
     from .. import io, units
     from ..analysis import static as st
     from ..analysis.operating_point import OperatingPointError
+    from ..analysis.static_curves import _failed
     from ..family import get_family
 
     _check_static_args(a)
@@ -206,7 +207,7 @@ def run_static(a) -> int:
     with step(f"solving {a.points} steady states (compiling takes 10-60 s the first time)"):
         curve = st.steady_states(system, params, grid, start=start)
     if not bool(jnp.all(curve.ok)):
-        raise OperatingPointError(f"no steady state at {st._failed(curve)}")
+        raise OperatingPointError(f"no steady state at {_failed(curve)}")
     io.write_csv(a.output, curve.columns(names), overwrite=a.overwrite)
     print(f"wrote {a.output} ({a.points} rows, {len(names) + 1} columns)")
     if a.plot:
