@@ -68,8 +68,9 @@ def test_healthy_data_inside_the_envelope_give_no_fault(moog31, valve, condition
 def test_a_search_that_ends_worse_than_no_fault_is_reported_at_magnitude_zero(moog31, valve):
     """Each fault hypothesis contains 'no fault' (magnitude 0), so none may be reported worse
     than it: one search is cut short far from the optimum (one iteration from 50 % of each
-    range, as a stiff fault's failing trial steps would leave it) and falls back to 0."""
-    d = diagnose(valve, moog31, [bench_run(valve, moog31, seed=2)], faults=FAULTS, nuisance=ENVELOPE, starts=(0.5, 0.6),
+    range, as a stiff fault's failing trial steps would leave it) and falls back to 0. (One
+    start per fault: the batch of the other diagnoses here, compiled once.)"""
+    d = diagnose(valve, moog31, [bench_run(valve, moog31, seed=2)], faults=FAULTS, nuisance=ENVELOPE, starts=(0.5,),
                  max_iterations=1)
     healthy = d.get("no fault")
     assert all(h.chi2 + h.prior_chi2 <= healthy.chi2 + healthy.prior_chi2 + _NO_WORSE_TOL for h in d.hypotheses), d.report()
@@ -90,10 +91,11 @@ def test_without_the_envelope_normal_variation_would_be_read_as_a_fault(moog31, 
 
 
 def test_estimates_are_unbiased_within_their_intervals(moog31, valve):
-    truth = jaxsv.apply_fault(moog31, "nozzle_clog_left", 0.03)
+    """(The fault test_test_design estimates: one compiled single-fault search serves both.)"""
+    truth = jaxsv.apply_fault(moog31, "feedback_spring_loss", 0.03)
     z, inside = [], []
     for seed in range(8):
-        h = estimate_fault(valve, moog31, [bench_run(valve, truth, seed=10 + seed)], "nozzle_clog_left")
+        h = estimate_fault(valve, moog31, [bench_run(valve, truth, seed=10 + seed)], "feedback_spring_loss")
         e = h.estimates[0]
         assert h.converged, h.message
         z.append((e.magnitude - 0.03) / e.std_error)
@@ -103,9 +105,18 @@ def test_estimates_are_unbiased_within_their_intervals(moog31, valve):
     assert 0.4 < np.std(z) < 1.8
 
 
-def test_a_fault_below_the_detectability_limit_is_not_guessed(moog31, valve):
-    base = bench_run(valve, moog31, seed=0)
-    det = detectability(moog31, [base], faults=FAULTS + ["actuator_internal_leakage"], nuisance=ENVELOPE)
+@pytest.fixture(scope="module")
+def base(moog31, valve):
+    """The healthy step record of the detectability tests."""
+    return bench_run(valve, moog31, seed=0)
+
+
+@pytest.fixture(scope="module")
+def det(moog31, base):
+    return detectability(moog31, [base], faults=FAULTS + ["actuator_internal_leakage"], nuisance=ENVELOPE)
+
+
+def test_a_fault_below_the_detectability_limit_is_not_guessed(moog31, valve, det):
     k = det.faults.index("nozzle_clog_left")
     assert det.detectable[k] and 0 < det.detectable_magnitude[k] < 0.05
     assert not det.detectable[det.faults.index("actuator_internal_leakage")]  # no actuator on the open-loop valve
@@ -135,17 +146,15 @@ def test_fmea_priors_make_a_posterior(moog31, valve):
         diagnose(valve, moog31, data, faults=FAULTS, priors="fmea", exposure_hours=1e9)
 
 
-def test_detectability_map_over_the_envelope(moog31, valve):
-    base = bench_run(valve, moog31, seed=0)
+def test_detectability_map_over_the_envelope(moog31, base, det):
     m = detectability_map(moog31, [base], {"supply.temperature": [283.15, 323.15, 353.15], "supply.pressure": [18e6, 22e6]},
                           faults=FAULTS[:3])
     assert m.detectable_magnitude.shape == (3, 2, 3)
     assert np.all(np.isfinite(m.detectable_magnitude)) and np.all(m.detectable_magnitude > 0)
-    single = detectability(moog31, [base], faults=FAULTS[:3])
     i = 1  # 323.15 K = 50 C ... moog31 runs at 40 C: the map varies with temperature
     assert not np.allclose(m.detectable_magnitude[0, 0], m.detectable_magnitude[2, 0])
     assert m.worst().shape == (3,) and np.all(m.worst() >= m.detectable_magnitude[i, 0])
-    assert single.isolability.shape == (3, 3) and np.allclose(np.diag(single.isolability), 0.0)
+    assert det.isolability.shape == (9, 9) and np.allclose(np.diag(det.isolability), 0.0)
 
 
 def test_test_design_picks_the_test_that_beats_the_default(moog31, valve):
