@@ -131,9 +131,9 @@ def test_metric_gradient_matches_finite_differences(moog31, valve):
         ss = linearize(valve, p, operating_point(valve, p, 0.0, throw=False), inputs=["current"], outputs=["x_v"])
         return servo_metrics(ss).bandwidth_3dB_Hz
 
-    g = jax.grad(bw)(2500.0)
-    f = jax.jit(bw)
-    fd = (f(2510.0) - f(2490.0)) / 20.0
+    f = jax.jit(jax.value_and_grad(bw))  # one compiled program gives the gradient and the differences' values
+    g = f(2500.0)[1]
+    fd = (f(2510.0)[0] - f(2490.0)[0]) / 20.0
     np.testing.assert_allclose(g, fd, rtol=1e-4)
 
 
