@@ -139,12 +139,10 @@ def test_bad_fits_say_why(moog31, valve, bode_truth, step_experiment):
         fit(moog31, [bode_experiment(valve, f[:1], H[:1])], FREE_F)
     with pytest.raises(ValueError, match="outside its bounds"):
         fit(moog31, [bode_experiment(valve, f, H)], ["feedback_spring.Kf"], bounds={"feedback_spring.Kf": (3000.0, 4000.0)})
-    # the step record with one NaN sample (the noiseless fit's problem otherwise: its compiled residuals)
     nan_data = TimeDomain(step_experiment.system, step_experiment.inputs, step_experiment.times,
-                          {**step_experiment.measured, "x_v": step_experiment.measured["x_v"].at[3].set(jnp.nan)},
-                          step_experiment.noise, start="rest")
+                          {"x_v": step_experiment.measured["x_v"].at[3].set(jnp.nan)}, {"x_v": 1e-7}, start="rest")
     with pytest.raises(FitError, match="cannot be evaluated at the starting parameters"):
-        fit(moog31, [nan_data], FREE_T)
+        fit(moog31, [nan_data], ["feedback_spring.Kf"])
 
 
 def test_trust_region_step_is_the_constrained_minimiser():
