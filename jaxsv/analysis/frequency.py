@@ -21,6 +21,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from ..linalg import solve
 from .linear import StateSpace
 
 __all__ = ["frequency_response", "Bode", "bode", "ServoMetrics", "servo_metrics", "default_frequencies"]
@@ -40,14 +41,14 @@ def _siso(ss: StateSpace, input, output) -> StateSpace:
 def _h(A, B, C, D, w):
     n = A.shape[0]
     M = 1j * w * jnp.eye(n, dtype=jnp.complex128) - A
-    return (C @ jnp.linalg.solve(M, B.astype(jnp.complex128)))[0, 0] + D[0, 0]
+    return (C @ solve(M, B.astype(jnp.complex128)))[0, 0] + D[0, 0]  # plain XLA: see jaxsv.linalg
 
 
 def _modal(A, B, C, D):
     """Poles and residues: H(s) = sum_k r_k / (s - lambda_k) + D."""
     lam, V = jnp.linalg.eig(A)
     left = (C.astype(jnp.complex128) @ V)[0]
-    right = jnp.linalg.solve(V, B.astype(jnp.complex128))[:, 0]
+    right = solve(V, B.astype(jnp.complex128))[:, 0]
     res, d = left * right, D[0, 0]
     return lambda w: jnp.sum(res / (1j * w - lam), axis=-1) + d
 

@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..linalg import solve
 from ..system import System
 from .operating_point import OperatingPoint
 
@@ -81,7 +82,7 @@ class StateSpace(eqx.Module):
     def dc_gain(self):
         """Steady-state gain ``D - C A^-1 B`` (SI units; infinite with an integrator)."""
         A, B, C = self.scaled
-        return self.D - C @ jnp.linalg.solve(A, B)
+        return self.D - C @ solve(A, B)
 
     def to_control(self):
         """A ``control.StateSpace`` (python-control, the optional extra ``jaxsv[control]``)."""

@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import family
+from ..linalg import solve
 from ..parameters import require_x64
 from ..signals import Constant, Ramp
 from ..simulate import SimulationError, SolverSettings, simulate
@@ -85,8 +86,8 @@ def _lag(system, params, x, u, drive, output):
     :func:`_without_coulomb_friction`)."""
     ss = linear_model(system, _without_coulomb_friction(params), x, u, drive)
     A, B, C = ss.scaled
-    v = jnp.linalg.solve(A, B)
-    w = jnp.linalg.solve(A, v)
+    v = solve(A, B)  # plain XLA (jaxsv.linalg): no LAPACK kernel under vmap
+    w = solve(A, v)
     h0 = ss.D[:, 0] - (C @ v)[:, 0]
     h1 = -(C @ w)[:, 0]
     tau = jnp.where(h0 != 0, -h1 / jnp.where(h0 != 0, h0, 1.0), 0.0)
