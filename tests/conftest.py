@@ -1,12 +1,6 @@
 """Shared fixtures. JAX runs in 64-bit mode for every test (jaxsv requires it). The command
 line's persistent compilation cache is off in tests (in-process CLI calls would otherwise switch
-it on for the rest of a worker's tests); tests/test_compile_cache.py tests it on its own folder.
-
-Order: the compile-heavy files (marked ``slow``) run first, the many quick ones after them. With
-``-n 2 --dist loadfile`` this is the order pytest-xdist hands files to its workers (its own
-reordering, most tests first, is switched off): by default it would hand out the heavy files of
-few tests (a diagnosis file of two tests takes two minutes) last, where one worker then runs
-them while the other has finished."""
+it on for the rest of a worker's tests); tests/test_compile_cache.py tests it on its own folder."""
 
 import os
 
@@ -20,15 +14,6 @@ import jax.numpy as jnp  # noqa: E402
 import pytest  # noqa: E402
 
 import jaxsv  # noqa: E402
-
-
-def pytest_configure(config):
-    if hasattr(config.option, "loadscopereorder"):  # pytest-xdist's --dist loadfile / loadscope
-        config.option.loadscopereorder = False
-
-
-def pytest_collection_modifyitems(config, items):
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)  # stable: file order otherwise kept
 
 
 @pytest.fixture(scope="session")
