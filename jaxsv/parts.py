@@ -275,41 +275,27 @@ class AbstractController(Part):
         """``(ds, drive)``: own state derivatives and the drive channel values."""
 
 
-class CommandedValve(AbstractValve):
-    """A valve whose drive channels follow one bench command: ``channel = weight * command``
-    for each ``(channel, weight)`` of ``channels`` (a DREHSV command of 5 mA drives four coils
-    with 5 mA each); the valve's other channels stay inputs. Everything else is the valve's.
-
-    Args:
-        valve: the valve part.
-        channels: ``((drive channel, weight), ...)``.
-        command: name of the command channel; ``unit``: its SI unit.
-    """
+class _WrappedValve(AbstractValve):
+    """A valve part built around another (``valve``): its family, circuits, ports and solver
+    choices are the inner valve's."""
 
     valve: AbstractValve
-    channels: tuple[tuple[str, float], ...] = eqx.field(static=True)
-    command: str = eqx.field(static=True, default="current")
-    unit: str = eqx.field(static=True, default="A")
-
-    def __check_init__(self):
-        unknown = [c for c, _ in self.channels if c not in self.valve.drive_units]
-        if unknown or not self.channels:
-            raise ValueError(f"command channels {unknown or '()'} are not drive channels of {type(self.valve).__name__} "
-                             f"(its channels are {list(self.valve.drive_units)})")
-        if self.command in self.valve.drive_units and self.command not in dict(self.channels):
-            raise ValueError(f"command name {self.command!r} is already a drive channel of {type(self.valve).__name__}")
 
     @property
     def params_type(self):
         return self.valve.params_type
 
     @property
-    def states(self):
-        return self.valve.states
+    def circuits(self):
+        return self.valve.circuits
 
     @property
-    def free_integrators(self):
-        return self.valve.free_integrators
+    def ports(self):
+        return self.valve.ports
+
+    @property
+    def port_pairs(self):
+        return self.valve.port_pairs
 
     @property
     def preferred_solver(self):
@@ -327,17 +313,37 @@ class CommandedValve(AbstractValve):
     def fit_adjoint(self):
         return self.valve.fit_adjoint
 
-    @property
-    def circuits(self):
-        return self.valve.circuits
+
+class CommandedValve(_WrappedValve):
+    """A valve whose drive channels follow one bench command: ``channel = weight * command``
+    for each ``(channel, weight)`` of ``channels`` (a DREHSV command of 5 mA drives four coils
+    with 5 mA each); the valve's other channels stay inputs. Everything else is the valve's.
+
+    Args:
+        valve: the valve part.
+        channels: ``((drive channel, weight), ...)``.
+        command: name of the command channel; ``unit``: its SI unit.
+    """
+
+    channels: tuple[tuple[str, float], ...] = eqx.field(static=True)
+    command: str = eqx.field(static=True, default="current")
+    unit: str = eqx.field(static=True, default="A")
+
+    def __check_init__(self):
+        unknown = [c for c, _ in self.channels if c not in self.valve.drive_units]
+        if unknown or not self.channels:
+            raise ValueError(f"command channels {unknown or '()'} are not drive channels of {type(self.valve).__name__} "
+                             f"(its channels are {list(self.valve.drive_units)})")
+        if self.command in self.valve.drive_units and self.command not in dict(self.channels):
+            raise ValueError(f"command name {self.command!r} is already a drive channel of {type(self.valve).__name__}")
 
     @property
-    def ports(self):
-        return self.valve.ports
+    def states(self):
+        return self.valve.states
 
     @property
-    def port_pairs(self):
-        return self.valve.port_pairs
+    def free_integrators(self):
+        return self.valve.free_integrators
 
     @property
     def drive_units(self):
@@ -360,7 +366,7 @@ class CommandedValve(AbstractValve):
         return self.valve.derivatives(s, inner, pressures, params, circuits)
 
 
-class ValveWithElectronics(AbstractValve):
+class ValveWithElectronics(_WrappedValve):
     """A valve with its on-board loop electronics as one valve part: a sensor on the valve's own
     states and a controller that drives the valve's channels (the spool-position loop of a
     DREHSV or a direct-drive valve). Its drive channels are the controller's inputs; its states
@@ -369,7 +375,6 @@ class ValveWithElectronics(AbstractValve):
     bare valve.
     """
 
-    valve: AbstractValve
     sensor: AbstractSensor
     controller: AbstractController
 
@@ -381,38 +386,6 @@ class ValveWithElectronics(AbstractValve):
         if unknown:
             raise ValueError(f"{type(self.controller).__name__} drives {unknown}, not drive channels of "
                              f"{type(self.valve).__name__} (its channels are {list(self.valve.drive_units)})")
-
-    @property
-    def params_type(self):
-        return self.valve.params_type
-
-    @property
-    def circuits(self):
-        return self.valve.circuits
-
-    @property
-    def ports(self):
-        return self.valve.ports
-
-    @property
-    def port_pairs(self):
-        return self.valve.port_pairs
-
-    @property
-    def preferred_solver(self):
-        return self.valve.preferred_solver
-
-    @property
-    def held_states(self):
-        return self.valve.held_states
-
-    @property
-    def fit_solver(self):
-        return self.valve.fit_solver
-
-    @property
-    def fit_adjoint(self):
-        return self.valve.fit_adjoint
 
     @property
     def free_integrators(self):
