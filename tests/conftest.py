@@ -1,6 +1,12 @@
 """Shared fixtures. JAX runs in 64-bit mode for every test (jaxsv requires it). The command
 line's persistent compilation cache is off in tests (in-process CLI calls would otherwise switch
-it on for the rest of a worker's tests); tests/test_compile_cache.py tests it on its own folder."""
+it on for the rest of a worker's tests); tests/test_compile_cache.py tests it on its own folder.
+
+Two tiers beyond the fast one (``-m 'not slow'``): the default run, and ``--extended``, which adds
+the tests marked ``extended`` -- heavy variants of a check that a cheaper default test already
+makes (another parameter value, another family whose own files test the same thing, a repeated
+statistical draw). The default run stays inside CI's 15 minutes on 2 cores; run ``--extended``
+before a release or after touching what such a test guards (~20 minutes)."""
 
 import os
 
@@ -36,3 +42,24 @@ def closed_loop():
 @pytest.fixture(scope="session")
 def step_times():
     return jnp.linspace(0.0, 0.02, 201)
+
+
+def pytest_addoption(parser):
+    parser.addoption("--extended", action="store_true", default=False,
+                     help="also run the tests marked 'extended' (heavy variants; the whole suite, ~20 min on 2 cores)")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Deselect the ``extended`` tier unless ``--extended`` is given. A test module may also put
+    parametrised cases in that tier with a function ``extended_tier(item) -> bool``."""
+    for item in items:
+        rule = getattr(getattr(item, "module", None), "extended_tier", None)
+        if rule is not None and rule(item):
+            item.add_marker(pytest.mark.extended)
+    if config.getoption("--extended"):
+        return
+    kept = [item for item in items if item.get_closest_marker("extended") is None]
+    if len(kept) < len(items):
+        config.hook.pytest_deselected(items=[item for item in items if item not in kept])
+        items[:] = kept
+

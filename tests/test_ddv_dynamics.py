@@ -49,6 +49,7 @@ def test_closed_loop_valve_bandwidth_and_gain_fall_with_two_shorts(normal_and_tw
     assert -3.5 < 20 * np.log10(ratio[1, 0] / ratio[0, 0]) < -1.0
 
 
+@pytest.mark.extended  # the actuator loop on top of the closed-loop valve tested in the default run
 def test_actuator_bandwidth_falls_and_phase_lag_grows_with_two_shorts(normal_and_two_shorts):
     # Fig. 12: ~5 Hz at -45 deg normal, ~3 Hz with two shorts, ~40 deg more lag at 10 Hz (1 % stroke)
     f = np.array([1.0, 3.0, 5.0, 10.0])

@@ -81,6 +81,7 @@ def test_a_search_that_ends_worse_than_no_fault_is_reported_at_magnitude_zero(mo
         assert not h.converged and abs(e.magnitude) < 1e-12 and (np.isfinite(e.std_error) or e.at_bound), e  # 0 may end its range
 
 
+@pytest.mark.extended  # the envelope's role; test_healthy_data_inside_the_envelope_give_no_fault makes the default check
 def test_without_the_envelope_normal_variation_would_be_read_as_a_fault(moog31, valve):
     """The envelope pinned to the nominal conditions (+-0.01 K, +-1 kPa: the same compiled
     batch as the other tests) leaves 75 C and 18.3 MPa to be explained by a fault."""
@@ -90,6 +91,7 @@ def test_without_the_envelope_normal_variation_would_be_read_as_a_fault(moog31, 
     assert d.fault_found, d.report()  # why 'no fault' must be judged against the envelope
 
 
+@pytest.mark.extended  # repeated noise draws; one draw per fault in test_the_right_fault_ranks_first...
 def test_estimates_are_unbiased_within_their_intervals(moog31, valve):
     """(The fault test_test_design estimates: one compiled single-fault search serves both.)"""
     truth = jaxsv.apply_fault(moog31, "feedback_spring_loss", 0.03)
@@ -146,6 +148,7 @@ def test_fmea_priors_make_a_posterior(moog31, valve):
         diagnose(valve, moog31, data, faults=FAULTS, priors="fmea", exposure_hours=1e9)
 
 
+@pytest.mark.extended  # the map over the envelope; test_a_fault_below_the_detectability_limit_is_not_guessed uses it at one point
 def test_detectability_map_over_the_envelope(moog31, base, det):
     m = detectability_map(moog31, [base], {"supply.temperature": [283.15, 323.15, 353.15], "supply.pressure": [18e6, 22e6]},
                           faults=FAULTS[:3])
@@ -174,6 +177,7 @@ def test_test_design_picks_the_test_that_beats_the_default(moog31, valve):
     assert e_best.std_error < e_def.std_error
 
 
+@pytest.mark.extended  # a third ranking case (friction); two faults rank in the default run
 def test_slide_binding_is_found_with_its_true_magnitude_in_the_interval(moog31, valve):
     """Stiff Coulomb friction (smoothed over 1e-4 m/s): its hypothesis is differentiated by the
     tangent-linear model; forward mode through the explicit solver's steps gave derivatives of

@@ -46,6 +46,7 @@ def check(out, printed):
     return d
 
 
+@pytest.mark.extended  # --calibrate on a healthy record (calibrate_baseline is in tests/test_diagnosis_model_error.py); --baseline end to end in the other test
 def test_diagnose_relative_to_a_calibrated_healthy_record(bench, tmp_path, capsys):
     out = tmp_path / "diag"
     rc = run("diagnose", bench / "step_in_service.csv", "--baseline", bench / "step.csv", "--calibrate", FREE, *COMMON, "--out", out)

@@ -101,7 +101,8 @@ def test_healthy_records_read_no_fault_with_a_healthy_baseline(valve, moog31, ba
 
 
 @pytest.mark.parametrize("kind, fault, magnitude", [
-    ("face", "nozzle_clog_left", 0.25),
+    # a clog under the held-face-area variant: the heaviest case; the clog under the jet-less variant stays in the default run
+    pytest.param("face", "nozzle_clog_left", 0.25, marks=pytest.mark.extended),
     ("cdf", "feedback_spring_loss", 0.3),
     ("jet", "nozzle_clog_left", 0.2),
 ])
@@ -116,6 +117,7 @@ def test_faulted_records_rank_the_true_fault_first_or_in_its_group(valve, moog31
         assert d.conclusion().startswith("the model does not explain "), d.report()
 
 
+@pytest.mark.extended  # ten noise draws; one draw per variant in test_faulted_records_rank_...
 def test_intervals_cover_the_truth_over_noise_draws_or_the_model_misfit_is_reported(valve, moog31, baselines):
     """Ten noise draws of a 20 % loss of the feedback spring on the jet-less variant, relative to
     its calibrated baseline: each interval covers the truth, or its report says the model
@@ -129,6 +131,7 @@ def test_intervals_cover_the_truth_over_noise_draws_or_the_model_misfit_is_repor
     assert np.mean(ok) >= 0.9, ok
 
 
+@pytest.mark.extended  # choose_calibration's search; the calibrated baseline itself is built in the default run
 def test_calibration_parameters_are_chosen_by_identifiability(valve, moog31):
     """A parameter the step cannot see is not chosen: the spool's stroke limit, far beyond a 4 mA
     step's travel, against the nozzle diameter that sets the null."""

@@ -37,7 +37,9 @@ class Spec:
     ``probe``: two parameters whose derivatives are checked; ``fit_param``: one the fit recovers
     from a 10 % error; ``fault``: a continuous fault the diagnosis must find at ``fault_size``
     among ``candidates``; ``horizon`` [s]: the short simulations; ``heavy``: run the datasheet,
-    fit and diagnosis (a family whose test files already run them compiles them there)."""
+    fit and diagnosis (a family whose test files already run them compiles them there);
+    ``extended``: checks of this family run only in the extended tier (``--extended``), each
+    because the family's own test files make it more cheaply in the default run."""
 
     params: object
     probe: tuple[str, str]
@@ -47,20 +49,32 @@ class Spec:
     candidates: tuple[str, ...]
     horizon: float
     heavy: bool = True
+    extended: tuple[str, ...] = ()
 
 
 SPECS = {
     "toy": Spec(toy_family.toy_params, ("coil.K[0]", "positioner.c"), "coil.K[1]", "edge_clog", 0.3,
                 ("edge_clog", "coil_cut_1"), 0.05),
     "two_stage": Spec(lambda: jaxsv.load_params("moog31"), ("feedback_spring.Kf", "armature.Ka"), "feedback_spring.Kf",
-                      "nozzle_clog_left", 0.2, ("nozzle_clog_left", "feedback_spring_deformed"), 0.004, heavy=False),
+                      "nozzle_clog_left", 0.2, ("nozzle_clog_left", "feedback_spring_deformed"), 0.004, heavy=False,
+                      # tests/test_transforms.py (jit, vmap, derivatives), tests/test_static.py, tests/test_analysis.py
+                      extended=("test_jit_vmap_and_derivatives_match_loops_and_finite_differences",
+                                "test_static_curves_agree_with_operating_points", "test_linearisation_matches_steady_states_and_bode")),
     "ddv": Spec(lambda: jaxsv.load_params("ddv"), ("motor.K_F", "spool.C_s"), "motor.K_F", "partial_short_2", 0.5,
                 ("partial_short_2", "friction_increase"), 0.01, heavy=False),
     "drehsv": Spec(lambda: jaxsv.load_params("drehsv"), ("magnet.arm", "loop.Kp"), "loop.Kp", "edge_wear_1", 12e-6,
-                   ("edge_wear_1", "nozzle_clog_left_1"), 0.01, heavy=False),
+                   ("edge_wear_1", "nozzle_clog_left_1"), 0.01, heavy=False,
+                   # tests/test_drehsv_static.py: flow and pressure gains, the small-signal bandwidth
+                   extended=("test_static_curves_agree_with_operating_points", "test_linearisation_matches_steady_states_and_bode")),
 }
 
 FAMILIES = sorted(jaxsv.families())
+
+
+def extended_tier(item) -> bool:
+    """A (check, family) pair its Spec puts in the extended tier (see tests/conftest.py)."""
+    family = getattr(item, "callspec", None) and item.callspec.params.get("case")
+    return family in SPECS and item.originalname in SPECS[family].extended
 
 
 def test_every_family_has_a_spec():

@@ -88,6 +88,7 @@ def test_identifiability_flags_a_parameter_without_effect(moog31, valve, bode_tr
     assert "cannot determine: actuator.Mp" in res.report()
 
 
+@pytest.mark.extended  # the robust loss; the fit itself in the other tests of this file
 def test_robust_loss_resists_outliers(moog31, valve, bode_truth):
     f, H = bode_truth
     rng = np.random.default_rng(3)
@@ -118,6 +119,7 @@ def test_saved_fit_reloads_and_reproduces_its_residual(tmp_path, moog31, valve, 
     assert set(d["parameters"]) == set(names) and d["converged"]
 
 
+@pytest.mark.extended  # method cross-check; each method's fit in the default run
 def test_multistart_and_methods_agree(moog31, valve, bode_truth):
     f, H = bode_truth
     names = FREE_F[:2]

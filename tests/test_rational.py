@@ -261,6 +261,7 @@ def test_bad_input_is_a_clear_error(nominal_tf):
 # ------------------------------------------------------------------ back to physical parameters
 
 
+@pytest.mark.extended  # a full physical fit from the rational model; the rational fits themselves in the default run
 def test_physical_initialisation_recovers_perturbed_parameters(moog31, valve):
     true = {n: float(P.get(moog31, n)) * k for n, k in PERTURBED.items()}
     measured = moog31

@@ -3,6 +3,7 @@ have zero sensitivity."""
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import jaxsv
 from jaxsv import parameters as P
@@ -20,6 +21,7 @@ def figures_of(valve):
     return figures
 
 
+@pytest.mark.extended  # every parameter by finite differences; gradients by mode against finite differences in tests/test_transforms.py
 def test_sensitivities_equal_finite_differences(moog31):
     valve = jaxsv.OpenLoop(jaxsv.TwoStageValve(drive="current"))
     fig = figures_of(valve)

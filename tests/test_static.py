@@ -262,6 +262,7 @@ def test_datasheet_keys_and_plausible_values(moog31, healthy, oil, sheet):
     np.testing.assert_allclose(c["temperature_C"], 40.0)
 
 
+@pytest.mark.extended  # other conditions and the voltage drive; the datasheet itself in test_datasheet_keys_and_plausible_values
 def test_datasheet_conditions_and_voltage_drive(moog31, sheet):
     """A lower supply lowers the no-load flow gain as sqrt(Ps) and leaves the 1000 psi rated flow;
     the coil's L/R lag makes the voltage-driven bandwidth lower."""

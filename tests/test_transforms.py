@@ -61,7 +61,8 @@ def fd_gradient(moog31, closed_loop):
     return theta, np.array(g)
 
 
-@pytest.mark.parametrize("mode", ["forward", "checkpoint", "sensitivity", "discrete"])
+# checkpointed reverse mode is diffrax's own (the default adjoint elsewhere): extended tier
+@pytest.mark.parametrize("mode", ["forward", pytest.param("checkpoint", marks=pytest.mark.extended), "sensitivity", "discrete"])
 def test_gradients_match_finite_differences(moog31, closed_loop, fd_gradient, mode):
     """Forward mode by jacfwd; reverse mode by grad (for "sensitivity": the transpose of its
     forward sensitivities; "discrete": the adjoint of the steps, across the step input's jump
@@ -74,6 +75,7 @@ def test_gradients_match_finite_differences(moog31, closed_loop, fd_gradient, mo
     np.testing.assert_allclose(g, g_fd, rtol=5e-6)
 
 
+@pytest.mark.extended  # the tangent-linear model against finite differences from a transient start runs in the default run
 def test_variational_equations_from_an_operating_point_match_finite_differences(moog31):
     """adjoint="sensitivity" integrates d x / d p and d x / d x0 (here an operating point that
     itself depends on the parameters) beside the state; vmapped, as a multi-start fit
@@ -116,6 +118,7 @@ def test_variational_equations_refuse_derivatives_of_the_input(moog31, open_loop
         jax.grad(final_spool)(2.5)
 
 
+@pytest.mark.extended  # batched; the discrete adjoint against finite differences is test_gradients_match_finite_differences[discrete]
 def test_discrete_adjoint_equals_reverse_mode_through_the_solver_in_a_batch(moog31, open_loop):
     """adjoint="discrete" against autodiff through diffrax's steps, vmapped over two parameter
     sets (each its own step sequence): the derivatives with respect to a parameter, the input's
