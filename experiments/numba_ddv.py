@@ -14,7 +14,7 @@ rank-one structure (Sherman-Morrison): O(8) instead of an 8 x 8 elimination.
 Beside the right-hand side: :func:`scaled_rhs` / :func:`scaled_jacobian` (``dz/dt = f(z s) / s``
 and its forward-difference Jacobian, for ``scipy.integrate``), and :func:`rk4_solve` /
 :func:`rk4_batch`, the classical fixed-step Runge-Kutta (the paper's ``ode4``), the batch over
-all cores (numba ``prange``).
+all cores (numba ``prange``); the numerics are ``experiments/numba_fields.py``'s on this ``rhs``.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import math
 import numba
 import numpy as np
 
+from experiments import numba_fields as nf
 from experiments.numba_reference import _stop
 
 N_COILS = 4
@@ -120,62 +121,24 @@ def rhs(x, i_com, P, d):
     d[10] = dz
 
 
-@numba.njit(cache=True, inline="always")
-def _field(z, P, scale, i_com, xbuf, out):
-    for j in range(N_STATES):
-        xbuf[j] = z[j] * scale[j]
-    rhs(xbuf, i_com, P, out)
-    for j in range(N_STATES):
-        out[j] /= scale[j]
-
-
 @numba.njit(cache=True, nogil=True)
 def scaled_rhs(z, t, P, scale, i_com):
     """dz/dt for z = x / scale at constant coil commands ``i_com`` (4,) [A], in ``odeint``'s
     argument order ``(y, t, *args)``."""
-    out = np.empty(N_STATES)
-    _field(z, P, scale, i_com, np.empty(N_STATES), out)
-    return out
+    return nf.scaled(rhs, z, i_com, P, scale)
 
 
 @numba.njit(cache=True, nogil=True)
 def scaled_jacobian(z, t, P, scale, i_com):
-    """Forward-difference Jacobian of :func:`scaled_rhs` (compiled: what scipy would otherwise do in Python)."""
-    f0 = scaled_rhs(z, t, P, scale, i_com)
-    J = np.empty((N_STATES, N_STATES))
-    zz = z.copy()
-    for j in range(N_STATES):
-        h = 1.5e-8 * max(1.0, abs(z[j]))
-        zz[j] = z[j] + h
-        J[:, j] = (scaled_rhs(zz, t, P, scale, i_com) - f0) / h
-        zz[j] = z[j]
-    return J
+    """Forward-difference Jacobian of :func:`scaled_rhs` (compiled)."""
+    return nf.jacobian(rhs, z, i_com, P, scale)
 
 
 @numba.njit(cache=True, nogil=True)
 def rk4_solve(z0, n_steps, every, dt, P, scale, i_com):
     """Classical RK4 with the fixed step ``dt`` [s] from ``z0`` (scaled), ``n_steps`` steps; the
     state after every ``every``-th step (and at the start): ``(n_steps // every + 1, 11)``."""
-    out = np.empty((n_steps // every + 1, N_STATES))
-    k1, k2, k3, k4 = np.empty(N_STATES), np.empty(N_STATES), np.empty(N_STATES), np.empty(N_STATES)
-    y, ys, xbuf = z0.copy(), np.empty(N_STATES), np.empty(N_STATES)
-    out[0] = y
-    for n in range(n_steps):
-        _field(y, P, scale, i_com, xbuf, k1)
-        for j in range(N_STATES):
-            ys[j] = y[j] + 0.5 * dt * k1[j]
-        _field(ys, P, scale, i_com, xbuf, k2)
-        for j in range(N_STATES):
-            ys[j] = y[j] + 0.5 * dt * k2[j]
-        _field(ys, P, scale, i_com, xbuf, k3)
-        for j in range(N_STATES):
-            ys[j] = y[j] + dt * k3[j]
-        _field(ys, P, scale, i_com, xbuf, k4)
-        for j in range(N_STATES):
-            y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-        if (n + 1) % every == 0:
-            out[(n + 1) // every] = y
-    return out
+    return nf.rk4(rhs, z0, n_steps, every, dt, P, scale, i_com)
 
 
 @numba.njit(parallel=True, cache=True)
