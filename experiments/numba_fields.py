@@ -1,8 +1,9 @@
 """The scaled field of a numba-compiled right-hand side, its Jacobian and classical RK4, for any
 port ``rhs(x, u, P, d)`` (state ``x``, drive ``u``, parameter vector ``P``, derivative written
 into ``d``): one copy serves the direct-drive valve's port (``experiments/numba_ddv.py``) and the
-DREHSV's (``experiments/numba_drehsv.py``). Each port wraps these with its own ``rhs`` (numba
-specialises them on it, so the call is as direct as a hand-written one).
+DREHSV's (``experiments/numba_drehsv.py``). Each port wraps these with its own ``rhs``; they are
+inlined into the wrapper (numba caches no function that takes another as an argument, and the
+call is then as direct as a hand-written one).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ def field(rhs, z, u, P, scale, xbuf, out):
         out[j] /= scale[j]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, inline="always")
 def scaled(rhs, z, u, P, scale):
     """dz/dt of the scaled state (a new array)."""
     out = np.empty(z.shape[0])
@@ -29,7 +30,7 @@ def scaled(rhs, z, u, P, scale):
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, inline="always")
 def jacobian(rhs, z, u, P, scale):
     """Forward-difference Jacobian of :func:`scaled` (compiled: what scipy would otherwise do in Python)."""
     n = z.shape[0]
@@ -44,7 +45,7 @@ def jacobian(rhs, z, u, P, scale):
     return J
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, inline="always")
 def rk4(rhs, z0, n_steps, every, dt, P, scale, u):
     """Classical RK4 with the fixed step ``dt`` [s] from ``z0`` (scaled), ``n_steps`` steps; the
     state after every ``every``-th step (and at the start): ``(n_steps // every + 1, n)``."""

@@ -142,3 +142,55 @@ def test_compiled_ddv_rk4_step_is_classical_rk4_of_jaxsv_rhs(ddv_bench):
     # the batch over cores gives the single solve's result; outputs every `every` steps
     zb = nd.rk4_batch(np.stack([z0, z0]), 2, 2, dt, np.stack([Pv, Pv]), np.stack([scale, scale]), np.full(4, command))
     np.testing.assert_array_equal(zb[1, 1], out[2])
+
+
+DREHSV_SUPPLIES = ("supply1", "supply2", "pilot_supply1", "pilot_supply2")
+
+
+def _drehsv_case(faults, temperature_K):
+    from jaxsv import parameters as P
+
+    p = jaxsv.apply_faults(jaxsv.load_params("drehsv"), faults)
+    for section in DREHSV_SUPPLIES:  # the oil of every circuit at one temperature
+        p = P.replace(p, f"{section}.temperature", temperature_K)
+    return p
+
+
+def test_compiled_drehsv_rhs_equals_jaxsv_rhs_at_random_states_and_parameters():
+    from experiments import numba_drehsv as nd
+
+    system = jaxsv.get_family("drehsv").bench_systems()[0]
+    rhs = jax.jit(system.rhs)  # one compilation serves every case (an eager call is slow)
+    channel = ("i", "theta", "omega", "x_g", "v_g", "P1", "P2")
+    assert system.state_names == tuple(f"{s}[{k}]" for s in channel for k in range(4)) + ("x_v", "v_v") + tuple(
+        f"y[{k}]" for k in range(4))
+    rng = np.random.default_rng(13)
+    d = np.empty(nd.N_STATES)
+    # healthy, coils cut (whole and half way), nozzles clogged on either system, worn edges, a
+    # system losing pressure, at random temperatures (-40 to 120 C)
+    cases = ({}, {"coil_cut_2": 1.0, "coil_cut_3": 0.5}, {"nozzle_clog_left_1": 0.2}, {"nozzle_clog_right_2": 0.4},
+             {"edge_wear_2": 2e-5, "edge_wear_1": 5e-6}, {"system_lost_1": 0.5, "nozzle_clog_left_2": 0.1})
+    for faults in cases:
+        p = _drehsv_case(faults, rng.uniform(233.15, 393.15))
+        Pv = nd.parameter_vectors(p)
+        scale = nd.state_scales(Pv)
+        np.testing.assert_allclose(np.asarray(system.state_scales(p)), scale, rtol=1e-14)
+        x0 = nd.rest_state(Pv)
+        np.testing.assert_allclose(np.asarray(system.initial_state(p)), x0, rtol=1e-13, atol=1e-9)
+        for _ in range(4):
+            x = x0 + scale * rng.uniform(-0.6, 0.6, nd.N_STATES)
+            command = rng.uniform(-0.015, 0.015)
+            nd.rhs(x, command, Pv, d)
+            dj = np.asarray(rhs(0.0, jnp.asarray(x), {"current": command, "load_pressure": 0.0}, p))
+            assert np.max(np.abs(d - dj) / (np.abs(dj) + scale)) < 1e-10, faults
+    # a batch of parameter sets gives each set's vector
+    batch = jax.vmap(lambda T: _drehsv_case({"nozzle_clog_left_1": 0.1}, T))(jnp.array([250.0, 350.0]))
+    np.testing.assert_array_equal(nd.parameter_vectors(batch)[1], nd.parameter_vectors(_drehsv_case({"nozzle_clog_left_1": 0.1}, 350.0)))
+    # the scaled field and its compiled Jacobian: one forward-difference column against a central difference of the field
+    z = x0 / scale + rng.uniform(-0.2, 0.2, nd.N_STATES)
+    J = nd.scaled_jacobian(z, 0.0, Pv, scale, 0.005)
+    h = 1e-6
+    e = np.zeros(nd.N_STATES)
+    e[nd.S_XV] = h
+    col = (nd.scaled_rhs(z + e, 0.0, Pv, scale, 0.005) - nd.scaled_rhs(z - e, 0.0, Pv, scale, 0.005)) / (2 * h)
+    np.testing.assert_allclose(J[:, nd.S_XV], col, rtol=1e-4, atol=1e-6 * np.max(np.abs(col)))

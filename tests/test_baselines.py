@@ -24,4 +24,4 @@ def test_compiled_baselines_in_their_own_process():
                        cwd=HERE.parent, env=env, capture_output=True, text=True, timeout=900)
     out = r.stdout[-8000:] + r.stderr[-4000:]
     assert r.returncode == 0, out
-    assert re.search(r"\b5 passed\b", r.stdout), out
+    assert re.search(r"\b6 passed\b", r.stdout), out
