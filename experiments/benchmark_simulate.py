@@ -32,9 +32,18 @@ own ``baseline:`` (naming the DDV) and ``speedup:`` lines before the summary and
 `experiments/results/benchmark_simulate_ddv.md`; with ``--ddv-only`` it runs alone and its two
 lines are the last.
 
-    python -m experiments.benchmark_simulate            # 1000 variants, DDV grid 40 x 25
-    python -m experiments.benchmark_simulate --quick    # 200 variants, two gradient forms, DDV grid 10 x 10
+Section 7 is the same for the double-redundancy valve (seed 002, issue #12), one function serving
+both (:class:`BatchCase`): the bench unit (valve, four-channel LVDT and spool controller, 34
+states) under a 5 mA step of the bench command for 40 ms, over a grid of the left-nozzle clog of
+system 1's bridges (0-0.3) x oil temperature of all four circuits (-40 to 120 C), jaxsv's batch
+with its default solver (Tsit5) against the numba port `experiments/numba_drehsv.py` under the
+same three scipy integrators (no RK4 rows: the paper gives no fixed step). It writes
+`experiments/results/benchmark_simulate_drehsv.md`; ``--drehsv-only`` runs it alone.
+
+    python -m experiments.benchmark_simulate            # 1000 variants, DDV and DREHSV grids 40 x 25
+    python -m experiments.benchmark_simulate --quick    # 200 variants, two gradient forms, grids 10 x 10
     python -m experiments.benchmark_simulate --ddv-only [--quick]   # section 6 alone (about 11 min, quick 3 min, on 2 loaded cores)
+    python -m experiments.benchmark_simulate --drehsv-only [--quick]   # section 7 alone
 """
 
 from __future__ import annotations
@@ -44,6 +53,8 @@ import functools
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 
@@ -55,6 +66,7 @@ from scipy.integrate import odeint, solve_ivp  # noqa: E402
 
 import jaxsv  # noqa: E402
 from experiments import numba_ddv as nd  # noqa: E402
+from experiments import numba_drehsv as ndr  # noqa: E402
 from experiments import numba_reference as nb  # noqa: E402
 from experiments.common import RESULTS, Timing, measure, timed, write_note  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
@@ -135,10 +147,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="200 variants, two gradient forms (about two minutes)")
     ap.add_argument("--batch", type=int, default=None, help="number of variants [1000, quick 200]")
-    ap.add_argument("--ddv-only", action="store_true", help="only section 6, the direct-drive valve's batch")
+    only = ap.add_mutually_exclusive_group()
+    only.add_argument("--ddv-only", action="store_true", help="only section 6, the direct-drive valve's batch")
+    only.add_argument("--drehsv-only", action="store_true", help="only section 7, the double-redundancy valve's batch")
     a = ap.parse_args()
-    if a.ddv_only:
-        _ddv(a.quick)
+    if a.ddv_only or a.drehsv_only:
+        _batch_section(CASES["ddv" if a.ddv_only else "drehsv"], a.quick)
         return
     n_batch = a.batch or (200 if a.quick else 1000)
     rng = np.random.default_rng(0)
@@ -253,7 +267,8 @@ def main():
 
     grad_ratio = _gradients(p0, system, sig, ts, a.quick)
     _profile(system, p0, Pv, sc, x0, table)
-    _ddv(a.quick)
+    for case in CASES.values():
+        _batch_section(case, a.quick)
 
     speedup = w_s / jb.wall
     print(f"\nsummary: one solve at equal error {t_jax1 * 1e3:.1f} ms against the compiled loop's {matched['numba tsit5 loop'] * 1e3:.1f} ms "
@@ -351,15 +366,35 @@ def _gradients(p0, system, sig, ts, quick):
     return grad_ratio
 
 
-# ---- 6. the direct-drive valve (seed 003): a batch over short fraction x temperature --------------
+# ---- 6 and 7. a family's no-load bench over a fault x temperature grid: the DDV and the DREHSV --------
 
-DDV_COMMAND = 0.025  # A: the step of all four coils' commands, from rest at t = 0
+class BatchCase(NamedTuple):
+    """One family's batch section: a step of the bench command from rest over a grid of one
+    fault (or defect) x temperature, jaxsv's vmapped batch against the family's numba port."""
+
+    number: int  # section number in the printout
+    key: str  # --<key>-only, experiments/results/benchmark_simulate_<key>.md
+    family: str  # jaxsv family
+    label: str  # the family's short name in the baseline line
+    title: str  # the valve, as the section's heading names it
+    batch_name: str  # the results note's title
+    port: object  # the numba port: parameter_vectors, state_scales, rest_state, scaled_rhs, scaled_jacobian, N_STATES
+    command: float  # A: the step of the bench command at t = 0
+    driven: str  # what the command drives, for the heading
+    drive: Callable  # command [A] -> the port's drive argument
+    ts: np.ndarray  # output times [s]
+    variant: Callable  # (params, fault axis value, temperature [C]) -> params
+    axis: tuple  # (description, low, high) of the fault axis
+    temperatures: tuple  # (low, high) [C]
+    rk4: tuple | None  # (step [s], steps per output) of the port's fixed-step RK4 batch, or None (no such rows)
+
+
+SWEEP_HALF_DECADES = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8)  # atol = rtol * 1e-2 as jaxsv
+SCIPY_METHODS = {"odeint": "odeint LSODA", "Radau": "solve_ivp Radau", "BDF": "solve_ivp BDF"}
+RK4_REFINE = (1, 2, 4, 8, 16, 32, 64)  # RK4 steps dt / refine tried for jaxsv's error
+RK4_TIMED = 100  # points the refined RK4 is timed on (fixed steps: every point costs the same)
 DDV_DT, DDV_EVERY = 18.5e-6, 27  # the paper's RK4 step [s]; an output every 27 steps (0.4995 ms)
-DDV_TS = np.arange(201) * DDV_EVERY * DDV_DT  # 0 to 99.9 ms on the RK4 step grid
-DDV_SWEEP = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8)  # half decades; atol = rtol * 1e-2 as jaxsv
-DDV_METHODS = {"odeint": "odeint LSODA", "Radau": "solve_ivp Radau", "BDF": "solve_ivp BDF"}
-DDV_REFINE = (1, 2, 4, 8, 16, 32, 64)  # RK4 steps DDV_DT / refine tried for jaxsv's error
-DDV_RK4_TIMED = 100  # points the refined RK4 is timed on (fixed steps: every point costs the same)
+DREHSV_SUPPLIES = ("supply1", "supply2", "pilot_supply1", "pilot_supply2")
 
 
 def ddv_variant(p, short, temperature_C):
@@ -368,42 +403,67 @@ def ddv_variant(p, short, temperature_C):
     return P.replace(p, "supply1.temperature", temperature_C + 273.15)
 
 
-def ddv_solve(args):
-    """One compiled-RHS scipy solve of the DDV step: (parameter vector, method, rtol) -> scaled
-    states at DDV_TS (``odeint`` is LSODA; Radau and BDF get the compiled Jacobian)."""
-    Pv, method, rtol = args
-    extra = (Pv, nd.state_scales(Pv), np.full(nd.N_COILS, DDV_COMMAND))
-    z0 = np.zeros(nd.N_STATES)
+def drehsv_variant(p, clog, temperature_C):
+    """The DREHSV with the left nozzles of system 1's bridges clogged by the fraction ``clog``,
+    the oil of all four circuits at ``temperature_C``."""
+    p = jaxsv.apply_fault(p, "nozzle_clog_left_1", clog)
+    for section in DREHSV_SUPPLIES:
+        p = P.replace(p, f"{section}.temperature", temperature_C + 273.15)
+    return p
+
+
+CASES = {
+    "ddv": BatchCase(6, "ddv", "ddv", "DDV", "direct-drive valve (seed 003)", "the direct-drive valve batch", nd,
+                     0.025, "all four coils", lambda c: np.full(nd.N_COILS, c), np.arange(201) * DDV_EVERY * DDV_DT,
+                     ddv_variant, ("short fraction of coil 1", 0.0, 0.9), (-40.0, 120.0), (DDV_DT, DDV_EVERY)),
+    # about half the rated command (9.41 mA): the spool reference 0.425 mm, settled after its overshoot by ~40 ms
+    "drehsv": BatchCase(7, "drehsv", "drehsv", "DREHSV", "double-redundancy valve (seed 002)", "the DREHSV batch", ndr,
+                        0.005, "the bench command (the spool reference of the four channels' loops)", float,
+                        np.linspace(0.0, 0.04, 201), drehsv_variant, ("left-nozzle clog of system 1", 0.0, 0.3),
+                        (-40.0, 120.0), None),
+}
+
+
+def bench_solve(args):
+    """One compiled-RHS scipy solve of a case's step from rest: (case key, parameter vector,
+    method, rtol) -> scaled states at the case's times (``odeint`` is LSODA; Radau and BDF get the
+    compiled Jacobian)."""
+    key, Pv, method, rtol = args
+    case = CASES[key]
+    scale = case.port.state_scales(Pv)
+    extra, z0, ts = (Pv, scale, case.drive(case.command)), case.port.rest_state(Pv) / scale, case.ts
     if method == "odeint":
-        z, info = odeint(nd.scaled_rhs, z0, DDV_TS, args=extra, Dfun=nd.scaled_jacobian, rtol=rtol, atol=rtol * 1e-2,
-                         mxstep=500000, full_output=True)
+        z, info = odeint(case.port.scaled_rhs, z0, ts, args=extra, Dfun=case.port.scaled_jacobian, rtol=rtol,
+                         atol=rtol * 1e-2, mxstep=500000, full_output=True)
         if info["message"] != "Integration successful.":
             raise RuntimeError(f"odeint failed: {info['message']}")
         return z
-    sol = solve_ivp(lambda t, z: nd.scaled_rhs(z, t, *extra), (0.0, DDV_TS[-1]), z0, method=method, t_eval=DDV_TS,
-                    rtol=rtol, atol=rtol * 1e-2, jac=lambda t, z: nd.scaled_jacobian(z, t, *extra))
+    sol = solve_ivp(lambda t, z: case.port.scaled_rhs(z, t, *extra), (0.0, ts[-1]), z0, method=method, t_eval=ts,
+                    rtol=rtol, atol=rtol * 1e-2, jac=lambda t, z: case.port.scaled_jacobian(z, t, *extra))
     if not sol.success:
         raise RuntimeError(f"scipy {method} failed: {sol.message}")
     return sol.y.T
 
 
-ddv_solve_cpu = functools.partial(cpu_timed, ddv_solve)
+bench_solve_cpu = functools.partial(cpu_timed, bench_solve)
 
 
-def ddv_rk4(Pb, refine=1):
-    """Compiled RK4 over the parameter vectors ``Pb`` at the step DDV_DT / refine: scaled states at DDV_TS."""
-    every = DDV_EVERY * refine
-    return nd.rk4_batch(np.zeros((Pb.shape[0], nd.N_STATES)), (DDV_TS.size - 1) * every, every, DDV_DT / refine, Pb,
-                        nd.state_scales(Pb), np.full(nd.N_COILS, DDV_COMMAND))
+def case_rk4(case, Pb, refine=1):
+    """The port's compiled RK4 over the parameter vectors ``Pb`` at the case's step / refine:
+    scaled states at the case's times."""
+    dt, every = case.rk4
+    scales = case.port.state_scales(Pb)
+    return case.port.rk4_batch(case.port.rest_state(Pb) / scales, (case.ts.size - 1) * every * refine, every * refine,
+                               dt / refine, Pb, scales, case.drive(case.command))
 
 
 def _pool_timing(pool, jobs, repeat=3) -> Timing:
-    """Median wall seconds of ``repeat`` pool maps of :func:`ddv_solve` over ``jobs``, the median
+    """Median wall seconds of ``repeat`` pool maps of :func:`bench_solve` over ``jobs``, the median
     of the workers' CPU seconds, and the last results stacked."""
     walls, cpus, done = [], [], None
     for _ in range(repeat):
         w0 = time.perf_counter()
-        done = pool.map(ddv_solve_cpu, jobs, chunksize=max(1, len(jobs) // (8 * CORES)))
+        done = pool.map(bench_solve_cpu, jobs, chunksize=max(1, len(jobs) // (8 * CORES)))
         walls.append(time.perf_counter() - w0)
         cpus.append(sum(c for _, c in done))
     return Timing(float(np.median(walls)), float(np.median(cpus)), np.stack([z for z, _ in done]))
@@ -419,7 +479,35 @@ def _jaxsv_batch(system, batch, sig, ts, settings, scales):
     return first, tm, np.asarray(tm.result.states) / scales[:, None, :]
 
 
-def _ddv(quick):
+def _rk4_rows(case, system, batch, sig, Pb, Sb, ref, err, target, results):
+    """Compiled fixed-step RK4 rows (at the case's step, and at the first step dt / refine that
+    reaches jaxsv's error) and jaxsv's own rk4 at that step, appended to ``results``; returns
+    (the RK4 batch's :class:`Timing`, its first call [s], refine or None, the refined RK4's wall
+    time scaled to the grid or None, jaxsv's rk4 first call [s])."""
+    dt, every = case.rk4
+    n = Pb.shape[0]
+    finite = lambda Z: np.where(np.isfinite(Z), Z, np.inf)
+    t0 = time.perf_counter()
+    case_rk4(case, Pb[:2])
+    rk4_first = time.perf_counter() - t0
+    rk = measure(lambda: case_rk4(case, Pb), repeat=3)
+    results.append((f"numba RK4 dt {dt * 1e6:g} us, prange on {CORES} cores", rk.wall, rk.cpu, err(finite(rk.result[ref])), n))
+    refine = next((k for k in RK4_REFINE if np.max(err(case_rk4(case, Pb[ref], k))) <= target), None)
+    w_matched = None
+    if refine is not None:
+        sub = np.linspace(0, n - 1, min(n, RK4_TIMED)).astype(int)
+        rkm = measure(lambda: case_rk4(case, Pb[sub], refine), repeat=3)
+        w_matched = rkm.wall * n / sub.size  # fixed steps: every point costs the same
+        results.append((f"numba RK4 dt {dt / refine * 1e6:.3g} us, prange on {CORES} cores*", w_matched,
+                        rkm.cpu * n / sub.size, err(case_rk4(case, Pb[ref], refine)), sub.size))
+    # jaxsv's own RK4 at the same step (SolverSettings(solver="rk4", dt=...)), the same vmapped batch
+    rk4_settings = jaxsv.SolverSettings(solver="rk4", dt=dt, max_steps=(case.ts.size - 1) * every + 10)
+    jax_rk4_first, j4, z_j4 = _jaxsv_batch(system, batch, sig, jnp.asarray(case.ts), rk4_settings, Sb)
+    results.append((f"jaxsv vmap, rk4 dt {dt * 1e6:g} us", j4.wall, j4.cpu, err(finite(z_j4[ref])), n))
+    return rk, rk4_first, refine, w_matched, jax_rk4_first
+
+
+def _batch_section(case: BatchCase, quick):
     lines = []
 
     def say(text=""):
@@ -427,28 +515,30 @@ def _ddv(quick):
         lines.append(text)
 
     n_s, n_T = (10, 10) if quick else (40, 25)
-    p0 = jaxsv.load_params("ddv")
-    system = jaxsv.get_family("ddv").bench_systems()[0]  # no load; its input `current` drives the four coils alike
-    S, Tc = (a.ravel() for a in np.meshgrid(np.linspace(0.0, 0.9, n_s), np.linspace(-40.0, 120.0, n_T), indexing="ij"))
+    port, ts_np, (axis, lo, hi), (T_lo, T_hi) = case.port, case.ts, case.axis, case.temperatures
+    p0 = jaxsv.load_params(case.family)
+    system = jaxsv.get_family(case.family).bench_systems()[0]  # no load; its one input `current` is the bench command
+    S, Tc = (a.ravel() for a in np.meshgrid(np.linspace(lo, hi, n_s), np.linspace(T_lo, T_hi, n_T), indexing="ij"))
     n = S.size
-    batch = jax.vmap(lambda s, T: ddv_variant(p0, s, T))(jnp.asarray(S), jnp.asarray(Tc))
-    Pb = nd.parameter_vectors(batch)
-    Sb = nd.state_scales(Pb)
-    sig, ts = Step(DDV_COMMAND, start=0.0), jnp.asarray(DDV_TS)
+    batch = jax.vmap(lambda s, T: case.variant(p0, s, T))(jnp.asarray(S), jnp.asarray(Tc))
+    Pb = port.parameter_vectors(batch)
+    Sb = port.state_scales(Pb)
+    sig, ts = Step(case.command, start=0.0), jnp.asarray(ts_np)
     settings = jaxsv.SolverSettings()
-    say(f"\n6. direct-drive valve (seed 003), no-load bench, {DDV_COMMAND * 1e3:.0f} mA step of all four coils for "
-        f"{DDV_TS[-1] * 1e3:.1f} ms ({DDV_TS.size} outputs): {n} points = short fraction of coil 1 0-0.9 ({n_s}) x "
-        f"temperature -40..120 C ({n_T}); load average {os.getloadavg()[0]:.1f}, {CORES} cores")
+    say(f"\n{case.number}. {case.title}, no-load bench, {case.command * 1e3:.3g} mA step of {case.driven} for "
+        f"{ts_np[-1] * 1e3:.1f} ms ({ts_np.size} outputs): {n} points = {axis} {lo:g}-{hi:g} ({n_s}) x "
+        f"temperature {T_lo:g}..{T_hi:g} C ({n_T}); load average {os.getloadavg()[0]:.1f}, {CORES} cores")
 
     # jaxsv: the vmapped batch with the valve's own solver at its default tolerances
-    nb_first = timed(lambda: ddv_solve((Pb[0], "odeint", 1e-6)))[0]  # numba compile or its on-disk cache
+    nb_first = timed(lambda: bench_solve((case.key, Pb[0], "odeint", 1e-6)))[0]  # numba compile or its on-disk cache
     jax_first, jb, zj = _jaxsv_batch(system, batch, sig, ts, settings, Sb)
     steps = np.asarray(jb.result.num_steps)
 
     # reference points: the grid's corners and middle, Radau at rtol 1e-11 on the compiled RHS
     ref = [a * n_T + b for a, b in ((0, 0), (0, n_T - 1), (n_s - 1, 0), (n_s - 1, n_T - 1), (n_s // 2, n_T // 2))]
-    z_ref = np.stack([ddv_solve((Pb[i], "Radau", 1e-11)) for i in ref])
-    ref_check = float(np.max(np.abs(np.stack([ddv_solve((Pb[i], "odeint", 1e-12)) for i in ref]) - z_ref)))
+    solve_at = lambda method, rtol, points: np.stack([bench_solve((case.key, Pb[i], method, rtol)) for i in points])
+    z_ref = solve_at("Radau", 1e-11, ref)
+    ref_check = float(np.max(np.abs(solve_at("odeint", 1e-12, ref) - z_ref)))
     err = lambda Z: np.max(np.abs(Z - z_ref), axis=(1, 2))  # per reference point, scaled states
     e_jax = err(zj[ref])
     target = float(np.max(e_jax))
@@ -459,78 +549,70 @@ def _ddv(quick):
 
     # scipy on the compiled RHS: the loosest tolerance of the sweep that reaches jaxsv's error there
     say(f"   sweep on the reference points (error; wall ms for the {len(ref)} solves, one process):")
-    say(f"   {'method':16s}" + "".join(f" {r:>8.0e}" for r in DDV_SWEEP))
+    say(f"   {'method':16s}" + "".join(f" {r:>8.0e}" for r in SWEEP_HALF_DECADES))
     chosen = {}
-    for m, label in DDV_METHODS.items():
+    for m, label in SCIPY_METHODS.items():
         rows = []
-        for r in DDV_SWEEP:
+        for r in SWEEP_HALF_DECADES:
             t0 = time.perf_counter()
-            e = float(np.max(err(np.stack([ddv_solve((Pb[i], m, r)) for i in ref]))))
+            e = float(np.max(err(solve_at(m, r, ref))))
             rows.append((r, e, time.perf_counter() - t0))
-        chosen[m] = next((r for r, e, _ in rows if e <= target), DDV_SWEEP[-1])
+        chosen[m] = next((r for r, e, _ in rows if e <= target), SWEEP_HALF_DECADES[-1])
         say(f"   {label:16s}" + "".join(f" {e:8.1e}" for _, e, _ in rows))
         say(f"   {'':16s}" + "".join(f" {w * 1e3:8.1f}" for _, _, w in rows))
     results, traj = [("jaxsv vmap, one batch", jb.wall, jb.cpu, e_jax, n)], {}
     with mp.get_context("spawn").Pool(CORES) as pool:
-        pool.map(ddv_solve, [(Pb[0], m, 1e-6) for m in DDV_METHODS for _ in range(CORES)])  # workers import, load numba's cache
-        for m, label in DDV_METHODS.items():
-            tm = _pool_timing(pool, [(Pb[i], m, chosen[m]) for i in range(n)])
+        pool.map(bench_solve, [(case.key, Pb[0], m, 1e-6) for m in SCIPY_METHODS for _ in range(CORES)])  # workers import, load numba's cache
+        for m, label in SCIPY_METHODS.items():
+            tm = _pool_timing(pool, [(case.key, Pb[i], m, chosen[m]) for i in range(n)])
             traj[m] = tm.result
             results.append((f"{label} (rtol {chosen[m]:g}), {CORES} processes", tm.wall, tm.cpu, err(tm.result[ref]), n))
-
-    # compiled fixed-step RK4: at the paper's step, and at the first step DDV_DT / refine reaching jaxsv's error
-    t0 = time.perf_counter()
-    ddv_rk4(Pb[:2])
-    rk4_first = time.perf_counter() - t0
-    rk = measure(lambda: ddv_rk4(Pb), repeat=3)
-    e_rk4 = err(np.where(np.isfinite(rk.result[ref]), rk.result[ref], np.inf))
-    results.append((f"numba RK4 dt {DDV_DT * 1e6:g} us, prange on {CORES} cores", rk.wall, rk.cpu, e_rk4, n))
-    refine = next((k for k in DDV_REFINE if np.max(err(ddv_rk4(Pb[ref], k))) <= target), None)
-    if refine is not None:
-        sub = np.linspace(0, n - 1, min(n, DDV_RK4_TIMED)).astype(int)
-        rkm = measure(lambda: ddv_rk4(Pb[sub], refine), repeat=3)
-        w_matched = rkm.wall * n / sub.size  # fixed steps: every point costs the same
-        results.append((f"numba RK4 dt {DDV_DT / refine * 1e6:.3g} us, prange on {CORES} cores*", w_matched,
-                        rkm.cpu * n / sub.size, err(ddv_rk4(Pb[ref], refine)), sub.size))
-    # jaxsv's own RK4 at the paper's step (SolverSettings(solver="rk4", dt=18.5e-6)), the same vmapped batch
-    rk4_settings = jaxsv.SolverSettings(solver="rk4", dt=DDV_DT, max_steps=(DDV_TS.size - 1) * DDV_EVERY + 10)
-    jax_rk4_first, j4, z_j4 = _jaxsv_batch(system, batch, sig, ts, rk4_settings, Sb)
-    results.append((f"jaxsv vmap, rk4 dt {DDV_DT * 1e6:g} us", j4.wall, j4.cpu, err(np.where(np.isfinite(z_j4[ref]), z_j4[ref], np.inf)), n))
-
+    if case.rk4 is not None:
+        rk4 = _rk4_rows(case, system, batch, sig, Pb, Sb, ref, err, target, results)
     say(f"   {'method':46s} {'wall [s]':>9s} {'CPU [s]':>9s} {'per sim [ms]':>13s} {'max error':>10s}  errors at the reference points")
     for name, w, c, e, _ in results:
         say(f"   {name:46s} {w:9.2f} {c:9.2f} {w / n * 1e3:13.3f} {np.max(e):10.1e}  " + " ".join(f"{x:.0e}" for x in e))
-    if refine is not None:
-        say(f"   * timed on {min(n, DDV_RK4_TIMED)} points spread over the grid, scaled to {n} (fixed steps: every point costs the same)")
-    else:
-        say(f"   RK4 does not reach jaxsv's error at any step down to {DDV_DT / DDV_REFINE[-1] * 1e6:.2g} us")
     # over the whole grid, against odeint's batch (its error at the reference points above)
     dev = lambda Z: np.max(np.where(np.isfinite(Z), np.abs(Z - traj["odeint"]), np.inf), axis=(1, 2))
-    d_jax, d_rk4 = dev(zj), dev(rk.result)
-    bad = d_rk4 > 1e-3
-    say(f"   over all {n} points against odeint's batch: jaxsv within {d_jax.max():.1e}; RK4 at {DDV_DT * 1e6:g} us off by more "
-        f"than 1e-3 of a state's scale at {int(bad.sum())}/{n} points" +
-        (f" (short fractions {S[bad].min():.2f}-{S[bad].max():.2f}, up to {d_rk4.max():.1e}; within {d_rk4[~bad].max():.1e} "
-         f"where it holds)" if bad.any() else f" (within {d_rk4.max():.1e})"))
+    d_jax = dev(zj)
+    if case.rk4 is None:
+        say(f"   over all {n} points against odeint's batch: jaxsv within {d_jax.max():.1e}")
+    else:
+        dt = case.rk4[0]
+        rk, rk4_first, refine, w_matched, jax_rk4_first = rk4
+        if refine is not None:
+            say(f"   * timed on {min(n, RK4_TIMED)} points spread over the grid, scaled to {n} (fixed steps: every point costs the same)")
+        else:
+            say(f"   RK4 does not reach jaxsv's error at any step down to {dt / RK4_REFINE[-1] * 1e6:.2g} us")
+        d_rk4 = dev(rk.result)
+        bad = d_rk4 > 1e-3  # the points named by the axis' plural ("short fraction of coil 1": "short fractions")
+        say(f"   over all {n} points against odeint's batch: jaxsv within {d_jax.max():.1e}; RK4 at {dt * 1e6:g} us off by more "
+            f"than 1e-3 of a state's scale at {int(bad.sum())}/{n} points" +
+            (f" ({axis.split(' of ')[0]}s {S[bad].min():.2f}-{S[bad].max():.2f}, up to {d_rk4.max():.1e}; within "
+             f"{d_rk4[~bad].max():.1e} where it holds)" if bad.any() else f" (within {d_rk4.max():.1e})"))
 
     jw, jc = jb.wall, jb.cpu
-    scipy_rows = results[1:1 + len(DDV_METHODS)]
+    scipy_rows = results[1:1 + len(SCIPY_METHODS)]
     strongest = min(scipy_rows, key=lambda row: row[1])
     say("   ratios are the baseline's time over jaxsv's (above 1: jaxsv is faster)")
-    say(f"   jaxsv against {strongest[0]}: wall {strongest[1] / jw:.3f}x, per core-second {strongest[2] / jc:.3f}x; against RK4 at "
-        f"{DDV_DT * 1e6:g} us: wall {rk.wall / jw:.3f}x, per core-second {rk.cpu / jc:.3f}x"
-        + (f"; against RK4 at jaxsv's error: wall {w_matched / jw:.3f}x" if refine is not None else ""))
-    say(f"   jaxsv's own rk4 at {DDV_DT * 1e6:g} us takes {j4.wall / jw:.3f}x the wall time of its {system.default_solver} "
-        f"(first call {jax_rk4_first:.1f} s)")
+    against = f"   jaxsv against {strongest[0]}: wall {strongest[1] / jw:.3f}x, per core-second {strongest[2] / jc:.3f}x"
+    numba_first = f"numba first call {nb_first:.1f} s (scipy RHS+Jacobian)"
+    if case.rk4 is None:
+        say(against)
+    else:
+        say(against + f"; against RK4 at {dt * 1e6:g} us: wall {rk.wall / jw:.3f}x, per core-second {rk.cpu / jc:.3f}x"
+            + (f"; against RK4 at jaxsv's error: wall {w_matched / jw:.3f}x" if refine is not None else ""))
+        say(f"   jaxsv's own rk4 at {dt * 1e6:g} us takes {results[-1][1] / jw:.3f}x the wall time of its {system.default_solver} "
+            f"(first call {jax_rk4_first:.1f} s)")
+        numba_first = f"numba first calls {nb_first:.1f} s (scipy RHS+Jacobian) and {rk4_first:.1f} s (RK4 batch)"
     say(f"   compile: jaxsv batch {jax_first - jw:.1f} s (first call {jax_first:.1f} s: end to end against "
         f"{strongest[0].split(' (')[0]} with its numba first call {strongest[1] + nb_first:.2f} s, "
-        f"{(strongest[1] + nb_first) / jax_first:.3f}x); numba first calls "
-        f"{nb_first:.1f} s (scipy RHS+Jacobian) and {rk4_first:.1f} s (RK4 batch), compile or on-disk cache load")
+        f"{(strongest[1] + nb_first) / jax_first:.3f}x); {numba_first}, compile or on-disk cache load")
     RESULTS.mkdir(parents=True, exist_ok=True)
-    write_note(RESULTS / "benchmark_simulate_ddv.md", f"benchmark_simulate, section 6: the direct-drive valve batch ({n} points)",
-               "Output of `python -m experiments.benchmark_simulate --ddv-only" + (" --quick" if quick else "") +
+    write_note(RESULTS / f"benchmark_simulate_{case.key}.md", f"benchmark_simulate, section {case.number}: {case.batch_name} ({n} points)",
+               f"Output of `python -m experiments.benchmark_simulate --{case.key}-only" + (" --quick" if quick else "") +
                f"` (jaxsv {jaxsv.__version__}, jax {jax.__version__}, {CORES} cores).\n\n```\n" + "\n".join(lines).strip("\n") + "\n```")
-    print(f"baseline: DDV batch of {n}, {strongest[0]}, numba-compiled right-hand side and Jacobian, matched error")
+    print(f"baseline: {case.label} batch of {n}, {strongest[0]}, numba-compiled right-hand side and Jacobian, matched error")
     print(f"speedup: {strongest[1] / jw:.3f}x")
 
 

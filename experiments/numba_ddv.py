@@ -60,6 +60,12 @@ def state_scales(P: np.ndarray) -> np.ndarray:
     return np.concatenate([i, x, x * 2.0 * np.pi * 30.0, P[..., Z_SL, None]], axis=-1)
 
 
+def rest_state(P: np.ndarray) -> np.ndarray:
+    """The valve at rest (every current zero, spool at the null, no friction deformation) for
+    parameter vector(s) ``P``."""
+    return np.zeros(np.shape(P)[:-1] + (N_STATES,))
+
+
 @numba.njit(cache=True, nogil=True)
 def rhs(x, i_com, P, d):
     """dx/dt of the 11 states into ``d`` at coil current commands ``i_com`` (4,) [A]."""
