@@ -43,7 +43,7 @@ same three scipy integrators (no RK4 rows: the paper gives no fixed step). It wr
     python -m experiments.benchmark_simulate            # 1000 variants, DDV and DREHSV grids 40 x 25
     python -m experiments.benchmark_simulate --quick    # 200 variants, two gradient forms, grids 10 x 10
     python -m experiments.benchmark_simulate --ddv-only [--quick]   # section 6 alone (about 11 min, quick 3 min, on 2 loaded cores)
-    python -m experiments.benchmark_simulate --drehsv-only [--quick]   # section 7 alone
+    python -m experiments.benchmark_simulate --drehsv-only [--quick]   # section 7 alone (quick 2.6 min on 2 loaded cores)
 """
 
 from __future__ import annotations
