@@ -1,7 +1,7 @@
 """The benchmarks' compiled baseline computes what jaxsv computes: the numba port of the
 closed loop (experiments/numba_reference.py) against jaxsv's own right-hand side at random
 states, and its Tsit5 loop against jaxsv's solve and against a tight reference; the same for the
-direct-drive valve's port (experiments/numba_ddv.py).
+direct-drive valve's port (experiments/numba_ddv.py) and the DREHSV's (experiments/numba_drehsv.py).
 
 Not collected by the suite itself (the name does not start with ``test_``): tests/test_baselines.py
 runs this file in a pytest process of its own."""
