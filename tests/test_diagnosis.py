@@ -160,6 +160,7 @@ def test_detectability_map_over_the_envelope(moog31, base, det):
     assert det.isolability.shape == (9, 9) and np.allclose(np.diag(det.isolability), 0.0)
 
 
+@pytest.mark.extended  # the test design's search over candidate tests (a diagnosis per test); the detectability it rests on is in the default run
 def test_test_design_picks_the_test_that_beats_the_default(moog31, valve):
     def step(amplitude):
         return [bench_run(valve, moog31, seed=0, amplitude=amplitude)]

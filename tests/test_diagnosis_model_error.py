@@ -10,6 +10,7 @@ One compiled diagnosis serves every test (the same candidate faults, calibrated 
 record shape); the records are 8 ms steps, the noise draws added to one simulation each."""
 
 import dataclasses
+import functools
 
 import jax.numpy as jnp
 import numpy as np
@@ -76,9 +77,14 @@ def record(valve, params, key, seed):
 
 @pytest.fixture(scope="module")
 def baselines(valve, moog31):
-    """Per variant, the as-built valve calibrated on a healthy record of the test."""
-    return {kind: calibrate_baseline(valve, moog31, [record(valve, variant(moog31, kind), kind, 100)], calibrate=CALIBRATE)
-            for kind in ("jet", "cdf", "face")}
+    """Per variant, the as-built valve calibrated on a healthy record of the test (on first use:
+    the default run calibrates only the jet-less variant, the extended tier the others too)."""
+
+    @functools.cache
+    def calibrated(kind):
+        return calibrate_baseline(valve, moog31, [record(valve, variant(moog31, kind), kind, 100)], calibrate=CALIBRATE)
+
+    return calibrated
 
 
 def test_without_a_baseline_a_misfitting_model_is_reported_as_such(valve, moog31):
@@ -92,23 +98,24 @@ def test_without_a_baseline_a_misfitting_model_is_reported_as_such(valve, moog31
             assert e.physical or "does not explain the data" in e.text()
 
 
-@pytest.mark.parametrize("kind", ["jet", "cdf"])
+# the variants beyond the jet-less one (each its own calibration): extended tier
+@pytest.mark.parametrize("kind", ["jet", pytest.param("cdf", marks=pytest.mark.extended)])
 def test_healthy_records_read_no_fault_with_a_healthy_baseline(valve, moog31, baselines, kind):
-    d = diagnose(valve, moog31, [record(valve, variant(moog31, kind), kind, 2)], faults=FAULTS, baseline=baselines[kind])
+    d = diagnose(valve, moog31, [record(valve, variant(moog31, kind), kind, 2)], faults=FAULTS, baseline=baselines(kind))
     assert not d.fault_found, d.report()
     assert d.conclusion().splitlines()[-1].startswith("no fault"), d.report()
     assert all(h.explains or h.posterior < d.get("no fault").posterior for h in d.hypotheses)
 
 
 @pytest.mark.parametrize("kind, fault, magnitude", [
-    # a clog under the held-face-area variant: the heaviest case; the clog under the jet-less variant stays in the default run
+    # the variants beyond the jet-less one (each its own calibration): extended tier
     pytest.param("face", "nozzle_clog_left", 0.25, marks=pytest.mark.extended),
-    ("cdf", "feedback_spring_loss", 0.3),
+    pytest.param("cdf", "feedback_spring_loss", 0.3, marks=pytest.mark.extended),
     ("jet", "nozzle_clog_left", 0.2),
 ])
 def test_faulted_records_rank_the_true_fault_first_or_in_its_group(valve, moog31, baselines, kind, fault, magnitude):
     truth = jaxsv.apply_fault(variant(moog31, kind), fault, magnitude)
-    d = diagnose(valve, moog31, [record(valve, truth, (kind, fault), 3)], faults=FAULTS, baseline=baselines[kind])
+    d = diagnose(valve, moog31, [record(valve, truth, (kind, fault), 3)], faults=FAULTS, baseline=baselines(kind))
     assert d.fault_found, d.report()
     assert d.best.name == fault or fault in [h.name for h in d.group], d.report()
     e = d.get(fault).estimates[0]
@@ -125,7 +132,7 @@ def test_intervals_cover_the_truth_over_noise_draws_or_the_model_misfit_is_repor
     truth = jaxsv.apply_fault(variant(moog31, "jet"), "feedback_spring_loss", 0.2)
     ok = []
     for seed in range(10):
-        d = diagnose(valve, moog31, [record(valve, truth, "jet-spring", 10 + seed)], faults=FAULTS, baseline=baselines["jet"])
+        d = diagnose(valve, moog31, [record(valve, truth, "jet-spring", 10 + seed)], faults=FAULTS, baseline=baselines("jet"))
         e = d.get("feedback_spring_loss").estimates[0]
         ok.append(d.misfit or e.ci95[0] <= 0.2 <= e.ci95[1])
     assert np.mean(ok) >= 0.9, ok
