@@ -7,7 +7,7 @@ oil at 50 C (off the nominal 40 C), from steady state, 4 mA current step at 1 ms
 spool position x_v and load flow Q_L at 201 samples with noise of 0.1 % of each output's
 range. Hypotheses: every registered fault of the two-stage valve (``--quick``: six of them, on
 10 ms and 101 samples); each is a one-parameter fit of the fault magnitude from 10 % of its
-range (slide binding: 0.1 %, ``SEPARATE``), within its search range (:mod:`identification.diagnosis`).
+range (slide binding: 0.1 %, its ``Fault.search_start``), within its search range (:mod:`identification.diagnosis`).
 
 * jaxsv: :func:`identification.diagnose` ('no fault' and every single fault in one batch;
   slide binding, whose friction is stiff, in a batch of its own), timed after a first call that
@@ -49,7 +49,7 @@ from experiments import numba_reference as nb  # noqa: E402
 from experiments.benchmark_fit import I_STEP, NOISE, OUTPUTS, T_STEP, ScipyModel  # noqa: E402
 from experiments.numpy_reference import flat_values  # noqa: E402
 from identification import TimeDomain, fit_settings  # noqa: E402
-from identification.diagnosis import SEPARATE, _search_range, diagnose  # noqa: E402
+from identification.diagnosis import _search_range, diagnose  # noqa: E402
 from jaxsv import parameters as P  # noqa: E402
 from jaxsv.analysis import operating_point  # noqa: E402
 from jaxsv.signals import Step  # noqa: E402
@@ -85,6 +85,12 @@ class FaultModel(ScipyModel):
 # all cores (a process pool), each simulation by the numba-compiled Tsit5 loop -----------------
 
 _WORKER = {}
+
+
+def _first(fault) -> float:
+    """The fraction of its range a fault's baseline search starts from: the diagnosis' first
+    start (0.1), or the fault's own ``search_start``."""
+    return 0.1 if fault.search_start is None else fault.search_start
 
 
 def _worker_init(ts, measured, noise, faults):
@@ -162,7 +168,7 @@ def main():
     for f in faults:
         fault = jaxsv.faults.get_fault(nominal, f)
         lo, hi = _search_range(nominal, fault)
-        m0 = lo + SEPARATE.get(f, 0.1) * (hi - lo)
+        m0 = lo + _first(fault) * (hi - lo)
         model = FaultModel(nominal, f, ts, measured, noise)
         t1 = time.perf_counter()
         try:
@@ -178,8 +184,9 @@ def main():
     cores = os.cpu_count() or 1
     jobs = []
     for f in faults:
-        lo, hi = _search_range(nominal, jaxsv.faults.get_fault(nominal, f))
-        jobs.append((f, lo + SEPARATE.get(f, 0.1) * (hi - lo), lo, hi))
+        fault = jaxsv.faults.get_fault(nominal, f)
+        lo, hi = _search_range(nominal, fault)
+        jobs.append((f, lo + _first(fault) * (hi - lo), lo, hi))
     ctx = mp.get_context("spawn")
     t0 = time.perf_counter()
     with ctx.Pool(cores, initializer=_worker_init, initargs=(np.asarray(ts), measured, noise, faults)) as pool:

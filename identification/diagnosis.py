@@ -94,14 +94,6 @@ DEFAULT_RATE_PER_FH = 1e-7
 
 _EXTEND = 0.1  # one-sided faults may go this fraction of their range below 0
 
-SEPARATE = {"slide_binding": 0.001}
-"""Faults solved in a batch of their own, from this small fraction of their range instead of
-the usual starts: Coulomb friction smoothed over ``spool.v_friction`` is stiff (moog31, 4 mA
-step, 20 ms: 0.01 s healthy, 0.04 s at 0.1 N, 0.23 s at 1 N, 1.2 s at 5 N, the explicit solver
-fails at 20 N; Kvaerno5 is slower still), so every trial step far from 0 is slow or fails
-(from 0.1 N it finds 0.5 N and 2 N with the truth inside its interval). If its search ends
-worse than 'no fault', it is reported at magnitude 0 (:func:`_no_worse_than_healthy`)."""
-
 _FTOL = 1e-8
 """Relative cost change that ends a hypothesis' search (scipy least_squares' default; the fit's
 1e-10 buys digits far below the statistics: at chi2 ~ 400 a change of 4e-6, against the
@@ -770,7 +762,10 @@ def diagnose(
     z_nuis = _nuisance_start(model, params)
     n_data = int(sum(e.size for e in experiments))
     null = (len(names),)  # 'no fault': the null index, its magnitude held at 0
-    groups = [[(null, (0.0,))] + [((k,), (SEPARATE[f],) if f in SEPARATE else tuple(starts)) for k, f in enumerate(names)]]
+    # a fault stiff away from 0 is searched from its own one start (Fault.search_start; if its search
+    # ends worse than 'no fault', it is reported at magnitude 0: _no_worse_than_healthy)
+    first = [get_fault(params, f).search_start for f in names]
+    groups = [[(null, (0.0,))] + [((k,), tuple(starts) if s is None else (s,)) for k, s in enumerate(first)]]
     if pairs:
         combos = list(itertools.combinations(range(len(names)), 2)) if pairs is True else \
             [tuple(names.index(get_fault(params, f).name) for f in c) for c in pairs]

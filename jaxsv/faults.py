@@ -145,6 +145,9 @@ class Fault(NamedTuple):
         discrete: ``True`` for a failure that is either absent or complete (a coil
             disconnected): only ``0`` and the upper bound are physical, and a diagnosis
             evaluates it at its upper bound instead of fitting a magnitude.
+        search_start: for a fault whose model turns stiff away from 0 (Coulomb friction: every
+            trial step far out is slow or fails), the one fraction of its range a diagnosis
+            searches from, instead of its usual starts; ``None`` for the usual starts.
     """
 
     name: str
@@ -155,6 +158,7 @@ class Fault(NamedTuple):
     parameters: tuple[str, ...]
     fmea: FMEA | None = None
     discrete: bool = False
+    search_start: float | None = None
 
 
 def _faults(params_or_family) -> dict[str, Fault]:
@@ -209,10 +213,11 @@ def apply_faults(params, faults: Mapping[str, Any]):
 
 
 def transform_fault(name: str, description: str, unit: str, bounds, changes: Mapping[str, Callable[[Any, Any], Any]],
-                    *, fmea: FMEA | None = None, discrete: bool = False) -> Fault:
+                    *, fmea: FMEA | None = None, discrete: bool = False, search_start: float | None = None) -> Fault:
     """A fault that maps each named parameter (optionally indexed, ``coils.R[2]``) by its own
     rule: ``changes`` is ``{dotted name: (value, m) -> new value}``; each rule must return
-    ``value`` at ``m = 0`` and be differentiable in ``m``; ``discrete`` see :class:`Fault`."""
+    ``value`` at ``m = 0`` and be differentiable in ``m``; ``discrete``, ``search_start`` see
+    :class:`Fault`."""
     changes = dict(changes)
 
     def apply(params, m):
@@ -220,7 +225,7 @@ def transform_fault(name: str, description: str, unit: str, bounds, changes: Map
             params = P.replace(params, n, rule(P.get(params, n), m))
         return params
 
-    return Fault(name, description, unit, tuple(bounds), apply, tuple(changes), fmea, discrete)
+    return Fault(name, description, unit, tuple(bounds), apply, tuple(changes), fmea, discrete, search_start)
 
 
 def scaling_fault(name: str, description: str, parameter_names: tuple[str, ...], bounds=(0.0, 1.0), *,
@@ -231,9 +236,9 @@ def scaling_fault(name: str, description: str, parameter_names: tuple[str, ...],
 
 
 def additive_fault(name: str, description: str, parameter_name: str, unit: str, bounds, *,
-                   fmea: FMEA | None = None) -> Fault:
+                   fmea: FMEA | None = None, search_start: float | None = None) -> Fault:
     """A fault that adds its magnitude to one parameter: ``value -> value + m``."""
-    return transform_fault(name, description, unit, bounds, {parameter_name: _add}, fmea=fmea)
+    return transform_fault(name, description, unit, bounds, {parameter_name: _add}, fmea=fmea, search_start=search_start)
 
 
 def _scale_down(value, m):

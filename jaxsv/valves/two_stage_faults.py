@@ -104,6 +104,10 @@ FAULTS = (
         "N",
         (0.0, 100.0),
         fmea=_fmea("Slide binding"),
+        # Coulomb friction smoothed over spool.v_friction is stiff (moog31, 4 mA step, 20 ms: 0.01 s
+        # healthy, 0.04 s at 0.1 N, 0.23 s at 1 N, 1.2 s at 5 N; the explicit solver fails at 20 N):
+        # searched from 0.1 N, it finds 0.5 N and 2 N with the truth inside the interval
+        search_start=0.001,
     ),
     additive_fault(
         "actuator_internal_leakage",
