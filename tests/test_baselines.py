@@ -15,6 +15,8 @@ import pytest
 
 pytest.importorskip("numba", reason="numba is installed with the test extra")
 
+pytestmark = pytest.mark.slow  # numba compiles its ports afresh in the child process (~50 s): outside the fast tier
+
 HERE = Path(__file__).parent
 
 
