@@ -373,8 +373,7 @@ class BatchCase(NamedTuple):
     fault (or defect) x temperature, jaxsv's vmapped batch against the family's numba port."""
 
     number: int  # section number in the printout
-    key: str  # --<key>-only, experiments/results/benchmark_simulate_<key>.md
-    family: str  # jaxsv family
+    family: str  # jaxsv family; also --<family>-only and experiments/results/benchmark_simulate_<family>.md
     label: str  # the family's short name in the baseline line
     title: str  # the valve, as the section's heading names it
     batch_name: str  # the results note's title
@@ -413,11 +412,11 @@ def drehsv_variant(p, clog, temperature_C):
 
 
 CASES = {
-    "ddv": BatchCase(6, "ddv", "ddv", "DDV", "direct-drive valve (seed 003)", "the direct-drive valve batch", nd,
+    "ddv": BatchCase(6, "ddv", "DDV", "direct-drive valve (seed 003)", "the direct-drive valve batch", nd,
                      0.025, "all four coils", lambda c: np.full(nd.N_COILS, c), np.arange(201) * DDV_EVERY * DDV_DT,
                      ddv_variant, ("short fraction of coil 1", 0.0, 0.9), (-40.0, 120.0), (DDV_DT, DDV_EVERY)),
     # about half the rated command (9.41 mA): the spool reference 0.425 mm, settled after its overshoot by ~40 ms
-    "drehsv": BatchCase(7, "drehsv", "drehsv", "DREHSV", "double-redundancy valve (seed 002)", "the DREHSV batch", ndr,
+    "drehsv": BatchCase(7, "drehsv", "DREHSV", "double-redundancy valve (seed 002)", "the DREHSV batch", ndr,
                         0.005, "the bench command (the spool reference of the four channels' loops)", float,
                         np.linspace(0.0, 0.04, 201), drehsv_variant, ("left-nozzle clog of system 1", 0.0, 0.3),
                         (-40.0, 120.0), None),
@@ -425,7 +424,7 @@ CASES = {
 
 
 def bench_solve(args):
-    """One compiled-RHS scipy solve of a case's step from rest: (case key, parameter vector,
+    """One compiled-RHS scipy solve of a case's step from rest: (case family, parameter vector,
     method, rtol) -> scaled states at the case's times (``odeint`` is LSODA; Radau and BDF get the
     compiled Jacobian)."""
     key, Pv, method, rtol = args
@@ -530,13 +529,13 @@ def _batch_section(case: BatchCase, quick):
         f"temperature {T_lo:g}..{T_hi:g} C ({n_T}); load average {os.getloadavg()[0]:.1f}, {CORES} cores")
 
     # jaxsv: the vmapped batch with the valve's own solver at its default tolerances
-    nb_first = timed(lambda: bench_solve((case.key, Pb[0], "odeint", 1e-6)))[0]  # numba compile or its on-disk cache
+    nb_first = timed(lambda: bench_solve((case.family, Pb[0], "odeint", 1e-6)))[0]  # numba compile or its on-disk cache
     jax_first, jb, zj = _jaxsv_batch(system, batch, sig, ts, settings, Sb)
     steps = np.asarray(jb.result.num_steps)
 
     # reference points: the grid's corners and middle, Radau at rtol 1e-11 on the compiled RHS
     ref = [a * n_T + b for a, b in ((0, 0), (0, n_T - 1), (n_s - 1, 0), (n_s - 1, n_T - 1), (n_s // 2, n_T // 2))]
-    solve_at = lambda method, rtol, points: np.stack([bench_solve((case.key, Pb[i], method, rtol)) for i in points])
+    solve_at = lambda method, rtol, points: np.stack([bench_solve((case.family, Pb[i], method, rtol)) for i in points])
     z_ref = solve_at("Radau", 1e-11, ref)
     ref_check = float(np.max(np.abs(solve_at("odeint", 1e-12, ref) - z_ref)))
     err = lambda Z: np.max(np.abs(Z - z_ref), axis=(1, 2))  # per reference point, scaled states
@@ -562,9 +561,9 @@ def _batch_section(case: BatchCase, quick):
         say(f"   {'':16s}" + "".join(f" {w * 1e3:8.1f}" for _, _, w in rows))
     results, traj = [("jaxsv vmap, one batch", jb.wall, jb.cpu, e_jax, n)], {}
     with mp.get_context("spawn").Pool(CORES) as pool:
-        pool.map(bench_solve, [(case.key, Pb[0], m, 1e-6) for m in SCIPY_METHODS for _ in range(CORES)])  # workers import, load numba's cache
+        pool.map(bench_solve, [(case.family, Pb[0], m, 1e-6) for m in SCIPY_METHODS for _ in range(CORES)])  # workers import, load numba's cache
         for m, label in SCIPY_METHODS.items():
-            tm = _pool_timing(pool, [(case.key, Pb[i], m, chosen[m]) for i in range(n)])
+            tm = _pool_timing(pool, [(case.family, Pb[i], m, chosen[m]) for i in range(n)])
             traj[m] = tm.result
             results.append((f"{label} (rtol {chosen[m]:g}), {CORES} processes", tm.wall, tm.cpu, err(tm.result[ref]), n))
     if case.rk4 is not None:
@@ -609,8 +608,8 @@ def _batch_section(case: BatchCase, quick):
         f"{strongest[0].split(' (')[0]} with its numba first call {strongest[1] + nb_first:.2f} s, "
         f"{(strongest[1] + nb_first) / jax_first:.3f}x); {numba_first}, compile or on-disk cache load")
     RESULTS.mkdir(parents=True, exist_ok=True)
-    write_note(RESULTS / f"benchmark_simulate_{case.key}.md", f"benchmark_simulate, section {case.number}: {case.batch_name} ({n} points)",
-               f"Output of `python -m experiments.benchmark_simulate --{case.key}-only" + (" --quick" if quick else "") +
+    write_note(RESULTS / f"benchmark_simulate_{case.family}.md", f"benchmark_simulate, section {case.number}: {case.batch_name} ({n} points)",
+               f"Output of `python -m experiments.benchmark_simulate --{case.family}-only" + (" --quick" if quick else "") +
                f"` (jaxsv {jaxsv.__version__}, jax {jax.__version__}, {CORES} cores).\n\n```\n" + "\n".join(lines).strip("\n") + "\n```")
     print(f"baseline: {case.label} batch of {n}, {strongest[0]}, numba-compiled right-hand side and Jacobian, matched error")
     print(f"speedup: {strongest[1] / jw:.3f}x")
