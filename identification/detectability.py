@@ -140,12 +140,21 @@ def _finish(names, params, se, iso, n, power) -> Detectability:
     return Detectability(names, units, se, m_det, np.isfinite(m_det) & (m_det <= hi), iso, power, n)
 
 
+def _sensitivity_matrix(params, experiments, names, model, sensitivities) -> np.ndarray:
+    """``d r / d [magnitudes of names..., nuisance coordinates...]`` at the healthy ``params``:
+    from ``sensitivities(experiments, names)`` where the caller has them (e.g. a diagnosis' own
+    compiled program, whose nuisance coordinates have unit Gaussian priors too), else
+    compiled here."""
+    return np.asarray(_jacobian(model, params) if sensitivities is None else sensitivities(experiments, names))
+
+
 def detectability(params, experiments: Sequence, *, faults: Sequence[str] | None = None, nuisance=None,
-                  power: float = 0.9) -> Detectability:
+                  power: float = 0.9, sensitivities=None) -> Detectability:
     """Smallest detectable magnitudes and isolability of ``faults`` for the test
-    ``experiments`` (their sample points and noise levels) at the healthy ``params``."""
+    ``experiments`` (their sample points and noise levels) at the healthy ``params``.
+    ``sensitivities``: see :func:`separating_test`."""
     names, model, n = _setup(params, experiments, faults, nuisance)
-    J = np.asarray(_jacobian(model, params))
+    J = _sensitivity_matrix(params, experiments, names, model, sensitivities)
     se, iso = _analyse(J, len(names), n)
     return _finish(names, params, se, iso, n, power)
 
@@ -276,15 +285,20 @@ class TestSeparation(NamedTuple):
 
 
 def separating_test(params, faults: Sequence[str], experiments: Sequence, *, candidates: Mapping[str, Sequence] | None = None,
-                    nuisance=None) -> TestSeparation:
+                    nuisance=None, sensitivities=None) -> TestSeparation:
     """Among ``candidates`` (label -> experiments; default :func:`command_variants` of
     ``experiments``), the test whose sensitivities best tell ``faults`` apart at the healthy
-    ``params`` (normal variation projected out): the largest smallest pairwise isolability."""
+    ``params`` (normal variation projected out): the largest smallest pairwise isolability.
+
+    ``sensitivities(experiments, faults)``, where given, returns the residuals' sensitivities
+    ``d r / d [fault magnitudes..., nuisance coordinates of unit Gaussian prior...]`` at the healthy
+    valve (:func:`identification.diagnose` passes its own compiled program's, so the analysis
+    compiles nothing new); by default they are computed here (one compilation per test shape)."""
     candidates = command_variants(experiments) if candidates is None else candidates
     worst = {}
     for label, exps in candidates.items():
         names, model, n = _setup(params, exps, faults, nuisance)
-        iso = _analyse(np.asarray(_jacobian(model, params)), len(names), n)[1]
+        iso = _analyse(_sensitivity_matrix(params, exps, names, model, sensitivities), len(names), n)[1]
         worst[label] = float(min(iso[i, j] for i in range(len(names)) for j in range(i))) if len(names) > 1 else 1.0
     order = sorted(worst, key=lambda k: -worst[k])
     return TestSeparation(tuple(get_fault(params, f).name for f in faults), tuple(order), np.array([worst[k] for k in order]))

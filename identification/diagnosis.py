@@ -732,7 +732,8 @@ def diagnose(
         noise_known: whether the experiments' noise levels are true ones; ``False`` (estimated
             from the data) scales the statistics by the best hypothesis' chi2/dof whatever it is.
         separate: when faults explain the data alike, name the test that separates them
-            (:func:`identification.detectability.separating_test`; costs a compilation).
+            (:func:`identification.detectability.separating_test`, from the batch's own compiled
+            program: no new compilation).
         progress: ``True`` prints what runs, and each iteration, to stderr (or a callable
             ``(iteration, cost, radius)`` for the iterations).
     """
@@ -787,23 +788,53 @@ def diagnose(
             hyps.append(_hypothesis(model, b, k, specs[h][0], n_data, params))
     d = _rank(hyps, criterion, rate, n_data, baseline, offsets is not None, noise_known)
     d.priors, d.iterations = priors or "uniform", iters
+    sensitivities = _healthy_sensitivities(params, names, nuisance, baseline, offsets, z_nuis, sum(len(s) for _, s in groups[0]))
     if d.misfit and len(d.best.faults) == 1:
         # under model error, faults that look alike to this test (their sensitivity directions nearly
         # parallel) are told apart only by second-order effects, which the model error corrupts
         from .detectability import detectability
 
         say("diagnosis: the model misfits; which faults look alike to this test")
-        alike = {f for pair in detectability(params, experiments, faults=names, nuisance=nuisance).look_alike(_ALIKE)
+        alike = {f for pair in detectability(params, experiments, faults=names, nuisance=nuisance,
+                                             sensitivities=sensitivities).look_alike(_ALIKE)
                  for f in pair[:2] if d.best.faults[0] in pair[:2]}
         d.group += [h for h in d.hypotheses if len(h.faults) == 1 and h.faults[0] in alike and h.explains and h not in d.group]
     if separate and len(d.group) > 1:
         from .detectability import separating_test
 
         say(f"diagnosis: looking for a test that separates {', '.join(h.name for h in d.group)}")
-        d.separating_test = separating_test(params, [h.name for h in d.group], experiments, nuisance=nuisance)
+        d.separating_test = separating_test(params, [h.name for h in d.group], experiments, nuisance=nuisance,
+                                            sensitivities=sensitivities)
     d.seconds = time.perf_counter() - t0
     say(f"diagnosis: done in {d.seconds:.1f} s")
     return d
+
+
+def _healthy_sensitivities(params, names, nuisance, baseline, offsets, z_nuis, n_rows):
+    """``sensitivities(experiments, faults)`` for :mod:`identification.detectability`, from the
+    single-fault batch's own compiled program (same shapes: no new compilation, where a
+    Jacobian of its own compiled for 20-50 s): per fault its row just above magnitude 0 (inside
+    the clip of a range that starts at 0), the 'no fault' row for the nuisance and baseline
+    coordinates (unit Gaussian priors, as in the diagnosis), padded to the batch's ``n_rows``
+    rows. Columns ``d r / d m_k`` (a discrete fault's: 0, it has no small magnitude), then the
+    nuisance coordinates; data rows only."""
+    null = len(names)
+
+    def sensitivities(experiments, faults):
+        model = _model(params, experiments, names, nuisance, baseline, offsets)  # test variants: new leaves, same structure
+        lo, hi, scale = (np.asarray(a) for a in (model.lower, model.upper, model.scale))
+        ks = [names.index(f) for f in faults]
+        zf = [1e-9 * (hi[k] - lo[k]) / scale[k] for k in ks]
+        pad = n_rows - len(ks) - 1
+        Z = np.column_stack([np.array(zf + [0.0] * (pad + 1)), np.tile(z_nuis, (n_rows, 1))])
+        aux = np.array(ks + [null] * (pad + 1), dtype=np.int32)[:, None]
+        rows = np.arange(n_rows) <= len(ks)
+        _, J = _residuals_and_jacobian(model, jnp.asarray(Z), jnp.asarray(aux), jnp.asarray(rows))
+        n_data = int(sum(e.size for e in experiments))
+        J = np.asarray(J)[:, :n_data]
+        return np.column_stack([J[:len(ks), :, 0].T / scale[ks], J[len(ks), :, 1:]])
+
+    return sensitivities
 
 
 def _rank(hyps, criterion, rate, n_data, baseline, relative, noise_known) -> Diagnosis:
