@@ -20,6 +20,7 @@ from jaxsv.cli.common import (
     finished,
     load_faulted,
     nonnegative_int,
+    parse_value,
     positive_int,
     say,
 )
@@ -101,24 +102,6 @@ def add_data_options(p) -> None:
     p.add_argument("--tare", action="append", default=[], metavar="QUANTITY=VALUE",
                    help="subtract a sensor offset from a quantity's column, with its unit: --tare flow=0.2L/min")
     add_conditions(p)  # the bench's supply pressure and oil temperature, as in every command
-
-
-_NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
-
-
-def parse_value(text: str, what: str) -> tuple[float, str]:
-    """``"0.3um"`` -> ``(3e-7, "m")``; ``"1%"`` -> ``(0.01, "1")``; a bare number is SI."""
-    from jaxsv import units
-
-    m = _NUMBER.match(text)
-    if not m:
-        raise InputError(f"{what} {text!r}: write a number with its unit, e.g. 0.3um")
-    value, unit = float(m.group(1)), m.group(2)
-    if not unit:
-        return value, ""
-    if unit == "%":
-        return value / 100.0, "1"
-    return float(units.to_si(value, unit)), units.si_unit(unit)
 
 
 _NOISE_EXAMPLE = {"m": "um", "m^3/s": "L/min", "Pa": "bar", "A": "mA", "V": "mV", "rad": "deg", "1": "%", "s": "ms",

@@ -22,7 +22,7 @@ from .quasi_static import _without_coulomb_friction
 from .static_curves import _drive_per_ampere, _rest_inputs, bench_systems, drive_channel, flow_curve, linear_model, rated_current
 from .static_figures import flow_figures, static_characteristics
 
-__all__ = ["datasheet", "DATASHEET_KEYS", "DATASHEET_UNITS", "RATED_FLOW_DROP"]
+__all__ = ["datasheet", "rated_flow", "null_response", "DATASHEET_KEYS", "DATASHEET_UNITS", "RATED_FLOW_DROP"]
 
 RATED_FLOW_DROP = 1000.0 * 6894.757293168361
 """Valve pressure drop of the rated-flow test [Pa]: 1000 psi (ARP 490 / MIL-V-27162 rate
@@ -117,8 +117,36 @@ def _null_state(system, params, current_system, x_current, i0):
     return x, u, drive
 
 
+def rated_flow(params, i_rated, *, drop: float = RATED_FLOW_DROP, points: int = 41):
+    """No-load flow [m^3/s] at rated current ``i_rated`` [A] with valve pressure drop ``drop``
+    [Pa] (ARP 490's rated-flow test: the power supply set to return + ``drop``, ports shorted),
+    read from the steady flow curve over +-``i_rated`` at ``points`` currents."""
+    fam = get_family(params)
+    supply = getattr(params, fam.power_circuit().supply)
+    p_rated = parameters.replace(params, fam.supply_pressure_name(), supply.return_pressure + drop)
+    ir = jnp.asarray(i_rated, dtype=jnp.float64)
+    return flow_figures(flow_curve(fam.bench_systems()[0], p_rated, jnp.linspace(-ir, ir, points)), ir).rated_flow
+
+
+def null_response(params, i0: float, drive: str | None = None):
+    """:func:`jaxsv.analysis.servo_metrics` of the spool position per ``drive`` input (default:
+    the bench's drive), linearised at the no-load steady state at the null bias ``i0`` [A]."""
+    fam = get_family(params)
+    drive = fam.bench.drive if drive is None else drive
+    no_load_c = fam.bench_systems()[0]
+    null = flow_curve(no_load_c, params, jnp.full((1,), i0), start=i0)
+    if not bool(null.ok[0]):
+        raise OperatingPointError(f"no steady no-load state at the null bias {i0 * 1e3:.4g} mA")
+    system = no_load_c if drive == fam.bench.drive else bench_systems(fam.valve(drive))[0]
+    x, u, channel = _null_state(system, params, no_load_c, null.states[0], i0)
+    # Coulomb friction has no small-signal slope on a sliding spool, and linearised at rest its
+    # smooth form is an arbitrary viscous damper F_c / v_friction: the bandwidths are those of
+    # the valve without it (friction shows in hysteresis and threshold)
+    return servo_metrics(linear_model(system, _without_coulomb_friction(params), x, u, channel), channel, "x_v")
+
+
 def datasheet(params, *, supply_pressure=None, temperature=None, drive: str | None = None, i_rated=None,
-              points: int = 41, sweep_period: float = 2.0) -> dict:
+              points: int = 41, sweep_period: float = 2.0, rated_drop: float = RATED_FLOW_DROP) -> dict:
     """The catalogue figures of a parameter set (bench units; the keys carry the unit).
 
     Args:
@@ -133,14 +161,15 @@ def datasheet(params, *, supply_pressure=None, temperature=None, drive: str | No
         i_rated: rated current [A] (default: the family's rated command, ``bench.rated``).
         points, sweep_period: grid size of the steady curves and period [s] of the quasi-static
             sweep (see :func:`jaxsv.analysis.static.static_characteristics`).
+        rated_drop: valve pressure drop [Pa] of the rated flow figure (default 1000 psi).
 
     Returns:
         dict with the keys of :data:`DATASHEET_KEYS` (floats) and ``conditions`` (supply and
         return pressure [MPa], temperature [degC], fluid, drive, parameter-set name).
 
     Definitions (SAE ARP 490, see :mod:`jaxsv.analysis.static`): rated flow is the no-load flow
-    at rated current with 1000 psi valve pressure drop (supply set to return + 1000 psi for this
-    figure alone); every other figure is at the given supply pressure and temperature. The
+    at rated current with ``rated_drop`` valve pressure drop (supply set to return + ``rated_drop``
+    for this figure alone, :func:`rated_flow`); every other figure is at the given supply pressure and temperature. The
     bandwidths are those of the spool position per drive input, linearised at the null
     (:func:`jaxsv.analysis.servo_metrics`) with Coulomb friction left out (a sliding spool's
     friction has no small-signal slope; the amplitude-dependent response of a binding spool is
@@ -156,23 +185,9 @@ def datasheet(params, *, supply_pressure=None, temperature=None, drive: str | No
     sc = static_characteristics(None, params, i_rated=ir, points=points, sweep_period=sweep_period)
     figs = sc.figures.bench()
 
-    # rated flow at 1000 psi valve drop: ARP 490's rated-flow condition
-    no_load_c = fam.bench_systems()[0]
+    rated = rated_flow(params, ir, drop=rated_drop, points=points)
+    sm = null_response(params, float(sc.figures.null_bias), drive)
     supply = getattr(params, fam.power_circuit().supply)
-    p_rated = parameters.replace(params, fam.supply_pressure_name(), supply.return_pressure + RATED_FLOW_DROP)
-    rated = flow_figures(flow_curve(no_load_c, p_rated, jnp.linspace(-ir, ir, points)), ir).rated_flow
-
-    # bandwidths of x_v per drive, linearised at the null
-    i0 = float(sc.figures.null_bias)
-    null = flow_curve(no_load_c, params, jnp.full((1,), i0), start=i0)
-    if not bool(null.ok[0]):
-        raise OperatingPointError(f"no steady no-load state at the null bias {i0 * 1e3:.4g} mA")
-    system = no_load_c if drive == fam.bench.drive else bench_systems(fam.valve(drive))[0]
-    x, u, channel = _null_state(system, params, no_load_c, null.states[0], i0)
-    # Coulomb friction has no small-signal slope on a sliding spool, and linearised at rest its
-    # smooth form is an arbitrary viscous damper F_c / v_friction: the bandwidths are those of
-    # the valve without it (friction shows in hysteresis and threshold)
-    sm = servo_metrics(linear_model(system, _without_coulomb_friction(params), x, u, channel), channel, "x_v")
 
     out = {k: figs[k] for k in DATASHEET_KEYS if k in figs}
     out["rated_flow_L_min"] = float(units.from_si(float(rated), "L/min"))
@@ -186,6 +201,6 @@ def datasheet(params, *, supply_pressure=None, temperature=None, drive: str | No
         "fluid": getattr(params, fam.power_circuit().fluid).name,
         "drive": drive,
         "params": params.name,
-        "rated_flow_valve_drop_psi": 1000.0,
+        "rated_flow_valve_drop_psi": float(units.from_si(rated_drop, "psi")),
     }
     return out

@@ -73,6 +73,36 @@ def tolerance(text):
     return _number(float, lambda v: 0 < v < 1, "between 0 and 1 (exclusive)")(text)
 
 
+_NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def parse_value(text: str, what: str) -> tuple[float, str]:
+    """``"0.3um"`` -> ``(3e-7, "m")``; ``"1%"`` -> ``(0.01, "1")``; a bare number is SI."""
+    from .. import units
+
+    m = _NUMBER.match(text)
+    if not m:
+        raise InputError(f"{what} {text!r}: write a number with its unit, e.g. 0.3um")
+    value, unit = float(m.group(1)), m.group(2)
+    if not unit:
+        return value, ""
+    if unit == "%":
+        return value / 100.0, "1"
+    return float(units.to_si(value, unit)), units.si_unit(unit)
+
+
+def positive_quantity(text: str, option: str, si: str, example: str) -> float:
+    """A positive number with a unit of SI unit ``si`` from option text, or a one-line InputError."""
+    value, unit = parse_value(text, option)
+    if not unit:
+        raise InputError(f"{option} {text!r}: give the unit, e.g. {example}")
+    if unit != si:
+        raise InputError(f"{option} {text!r}: the unit measures {unit}, expected a unit of {si}, e.g. {example}")
+    if not (value > 0 and value != float("inf")):
+        raise InputError(f"{option} {text!r}: must be > 0")
+    return value
+
+
 # ---- progress on stderr ----
 
 _quiet = False

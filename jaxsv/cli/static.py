@@ -14,6 +14,7 @@ from .common import (
     check_outputs,
     load_faulted,
     positive_float,
+    positive_quantity,
     step,
     supply_pressure_Pa,
 )
@@ -114,6 +115,8 @@ def add_parser(sub) -> dict:
     d.add_argument("--drive", choices=["current", "voltage"], default="current",
                    help="input of the frequency response: current amplifier or coil voltage; static figures "
                         "do not depend on it [current]")
+    d.add_argument("--rated-drop", default=None, metavar="DP",
+                   help="valve pressure drop of the rated-flow figure, with its unit (e.g. 70bar) [1000psi]")
     d.add_argument("--json", action="store_true", help="print JSON (the figures and their conditions) instead of a table")
     return {"static": run_static, "datasheet": run_datasheet}
 
@@ -311,14 +314,15 @@ def _plot_family(fam, path, title, overwrite):
 
 
 def run_datasheet(a) -> int:
-    from ..analysis.datasheet import DATASHEET_KEYS, DATASHEET_UNITS, DESCRIPTIONS, datasheet
+    from ..analysis.datasheet import DATASHEET_KEYS, DATASHEET_UNITS, DESCRIPTIONS, RATED_FLOW_DROP, datasheet
     from ..units import to_si
 
     params = load_faulted(a)
     temp = None if a.temperature_C is None else to_si(a.temperature_C, "degC")
+    drop = RATED_FLOW_DROP if a.rated_drop is None else positive_quantity(a.rated_drop, "--rated-drop", "Pa", "70bar")
     with step("computing the static curves, a quasi-static cycle and the linearised response (compiling takes "
               "30-60 s the first time)"):
-        sheet = datasheet(params, supply_pressure=supply_pressure_Pa(a), temperature=temp, drive=a.drive)
+        sheet = datasheet(params, supply_pressure=supply_pressure_Pa(a), temperature=temp, drive=a.drive, rated_drop=drop)
     sheet.update({k: _clean(sheet[k]) for k in DATASHEET_KEYS})
     if a.json:
         print(json.dumps(sheet, indent=2))
@@ -327,8 +331,10 @@ def run_datasheet(a) -> int:
     faults = f", faults {', '.join(a.fault)}" if a.fault else ""
     print(f"datasheet of {c['params']}{faults}: supply {c['supply_pressure_MPa']:.3g} MPa (return "
           f"{c['return_pressure_MPa']:.3g} MPa), {c['fluid']} at {c['temperature_C']:.3g} C, {c['drive']} drive")
+    described = dict(DESCRIPTIONS, rated_flow_L_min=DESCRIPTIONS["rated_flow_L_min"].replace(
+        "1000 psi", f"{c['rated_flow_valve_drop_psi']:.4g} psi"))
     for k in DATASHEET_KEYS:
-        print(f"  {_short(k):28s} {sheet[k]:>11.5g} {DATASHEET_UNITS[k]:9s} {DESCRIPTIONS[k]}")
+        print(f"  {_short(k):28s} {sheet[k]:>11.5g} {DATASHEET_UNITS[k]:9s} {described[k]}")
     return 0
 
 
