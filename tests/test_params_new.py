@@ -114,6 +114,7 @@ def test_api_refuses_other_families_and_unreachable_figures():
     ({"--supply-pressure": "3000"}, "--supply-pressure '3000': give the unit"),
     ({"--supply-pressure": "1e9psi"}, "supply.pressure = "),
     ({"--bandwidth-90deg": "150"}, "--bandwidth-90deg '150': give the unit, e.g. 150Hz"),
+    ({"--bandwidth-90deg": "20kHz"}, "90-deg bandwidth 20000 Hz is above 5000 Hz"),
     ({"--from": "ddv"}, "catalogue sizing rules exist for the two_stage family only"),
     ({"--from": "nosuch"}, "no parameter file 'nosuch'"),
 ])
@@ -121,10 +122,15 @@ def test_cli_refusals(tmp_path, capsys, change, message):
     given = {**dict(zip(NEW[::2], NEW[1::2])), "--bandwidth-90deg": "150Hz", **change}
     path = tmp_path / "v.toml"
     args = [f"{opt}={value}" for opt, value in given.items()]  # "=": -5mA is a value, not an option
-    assert cli.main(["params", "new", str(path), *args, "--quiet"]) == 2
+    assert cli.main(["params", "new", str(path), *args]) == 2  # refused before any progress line
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("jaxsv: error: ") and message in err[0], err
     assert not path.exists()
+
+
+def test_datasheet_rated_drop_needs_its_unit(capsys):
+    assert cli.main(["datasheet", "--params", "moog31", "--rated-drop", "70"]) == 2
+    assert "--rated-drop '70': give the unit, e.g. 70bar" in capsys.readouterr().err
 
 
 def test_cli_never_overwrites_and_needs_new(tmp_path, capsys):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import InputError, positive_quantity, step
+from .common import InputError, positive_quantity, say
 
 
 def add_parser(sub) -> dict:
@@ -136,8 +136,7 @@ def run_params_new(a) -> int:
         raise InputError(f"params new {a.new_name!r}: give a name")
     check_writable(path, a.overwrite)
     base = read_param_file(a.base)
-    with step(f"sizing {path.stem} from {base.params.name} (compiling takes about a minute the first time)"):
-        sized = size_valve(base, figures, name=path.stem)
+    sized = size_valve(base, figures, name=path.stem, progress=lambda text: say(f"{path.stem} from {base.params.name}: {text}"))
     description = (f"{path.stem}: {base.params.name} sized by jaxsv params new to {a.rated_current}, {a.rated_flow}"
                    + (f", supply {a.supply_pressure}" if a.supply_pressure else "")
                    + (f", 90-deg bandwidth {a.bandwidth_90deg}" if a.bandwidth_90deg else ""))

@@ -45,6 +45,10 @@ SIZED_FAMILIES = ("two_stage",)
 """Families whose parameter sets :func:`size_valve` can scale."""
 
 
+MAX_BANDWIDTH = 5000.0
+"""Highest 90-degree bandwidth [Hz] :func:`size_valve` accepts."""
+
+
 class SizingError(P.ParameterError):
     """Catalogue figures the base set cannot be scaled to (one line)."""
 
@@ -107,6 +111,9 @@ def _check_figures(fig: CatalogueFigures) -> None:
                         ("90-deg bandwidth", fig.bandwidth_90deg)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise SizingError(f"{what} must be a positive number, got {value!r}")
+    if fig.bandwidth_90deg is not None and fig.bandwidth_90deg > MAX_BANDWIDTH:
+        raise SizingError(f"90-deg bandwidth {fig.bandwidth_90deg:g} Hz is above {MAX_BANDWIDTH:g} Hz, beyond any two-stage "
+                          "valve (the spool's travel and the pilot's flow bound it to a few hundred Hz)")
 
 
 def _figures_of(params, drop: float, with_bandwidth: bool) -> tuple[float, float]:
@@ -124,7 +131,7 @@ def _figures_of(params, drop: float, with_bandwidth: bool) -> tuple[float, float
 
 
 def size_valve(base, figures: CatalogueFigures, *, name: str, flow_rtol: float = 2e-3, bandwidth_rtol: float = 5e-3,
-               max_steps: int = 8) -> SizedValve:
+               max_steps: int = 8, progress=None) -> SizedValve:
     """Scale the parameter set ``base`` to a catalogue's ``figures`` (rules: module docstring).
 
     Args:
@@ -133,6 +140,7 @@ def size_valve(base, figures: CatalogueFigures, *, name: str, flow_rtol: float =
         name: the new set's name.
         flow_rtol, bandwidth_rtol: relative tolerances on the rated flow and the bandwidth.
         max_steps: most sizing steps before a :class:`SizingError`.
+        progress: ``(text) -> None``, told of each step once the figures have been checked.
 
     Raises:
         SizingError: a family without sizing rules, figures out of range or out of the base
@@ -191,6 +199,11 @@ def size_valve(base, figures: CatalogueFigures, *, name: str, flow_rtol: float =
 
     target_q, target_f = figures.rated_flow, figures.bandwidth_90deg
     kf, w = kf0, w0
+    if progress is not None:
+        what = "port width and feedback spring" if target_f is not None else "port width"
+        progress(f"coil {float(p.torque_motor.Nc):.5g} turns, {float(p.torque_motor.Rc):.4g} ohm; sizing the {what} by "
+                 f"steady flow curves{' and linearisations' if target_f is not None else ''} (compiled on the first "
+                 "step: about a minute) ...")
     history = []
     for step in range(1, max_steps + 2):
         trial = knobs(kf, w)
@@ -199,6 +212,9 @@ def size_valve(base, figures: CatalogueFigures, *, name: str, flow_rtol: float =
                               f"{_bench(ir, 'mA')} from {label}: {implausible(trial)[0]}; start from a valve with a larger spool")
         q, f90 = _figures_of(trial, figures.rated_drop, target_f is not None)
         history.append((kf, q, f90))
+        if progress is not None:
+            bw = f", 90-deg bandwidth {f90:.4g} Hz" if target_f is not None else ""
+            progress(f"step {step}: K_f = {kf:.4g} N/m, w = {w * 1e3:.4g} mm: rated flow {_flow_text(q)}{bw}")
         ok_f = target_f is None or abs(f90 / target_f - 1.0) <= bandwidth_rtol
         if abs(q / target_q - 1.0) <= flow_rtol and ok_f:
             break
@@ -225,14 +241,13 @@ def size_valve(base, figures: CatalogueFigures, *, name: str, flow_rtol: float =
     kt = float(p.torque_motor.Kt)
     opening = kt * ir / (float(fb.arm) * kf)
     steps = len(history)
-    changed_kf = target_f is not None
-    params = P.replace(knobs(kf, w), "torque_motor.i_rated", ir)
+    params = trial
     changed["ports.w"] = (
         f"{tag} for the rated flow {_flow_text(target_q)} at {_pressure_text(figures.rated_drop)} valve drop and "
         f"{_bench(ir, 'mA')}: Merritt's orifice equation Q = C_d w x_v sqrt(dp / rho) (both metering edges), w prop. to "
         f"Q / x_v, refined on jaxsv's steady flow curve in {steps} steps: {_flow_text(q)}"
     )
-    if changed_kf:
+    if target_f is not None:
         changed["feedback_spring.Kf"] = (
             f"{tag} for the 90-deg bandwidth {target_f:.4g} Hz: Merritt's force-feedback valve omega_b = "
             f"r (r+b) K_f K_qp / (A_v K_an) prop. to K_f (pilot and spool kept), secant steps on jaxsv's linearisation "
