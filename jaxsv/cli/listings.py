@@ -54,7 +54,9 @@ examples:
   jaxsv params new valve25 --from moog31 --rated-current 25mA --rated-flow 2.5gpm@1000psi \\
       --supply-pressure 3000psi --bandwidth-90deg 150Hz"""
 
-_NEW_OPTIONS = ("base", "rated_current", "rated_flow", "supply_pressure", "bandwidth_90deg")
+_NEW_OPTIONS = {"--from": "base", "--rated-current": "rated_current", "--rated-flow": "rated_flow",
+                "--supply-pressure": "supply_pressure", "--bandwidth-90deg": "bandwidth_90deg"}
+"""The options of ``params new``: flag -> destination."""
 
 
 def run_faults(a) -> int:
@@ -79,15 +81,14 @@ def run_params(a) -> int:
     from ..io import bench_unit, in_bench_unit
     from ..parameters import table
 
-    if a.name == "new" and a.new_name is not None:
-        return run_params_new(a)
-    given = [o for o in _NEW_OPTIONS if getattr(a, o) is not None] + (["new_name"] if a.new_name else [])
-    if given:
-        raise InputError(f"{', '.join('--' + o.replace('_', '-') for o in given)}: only with 'jaxsv params new NAME --from BASE ...'"
-                         if a.name != "new" else "params new: give the new set's NAME, e.g. jaxsv params new valve25 --from moog31 ...")
     if a.name == "new":
-        raise InputError("params new: give the new set's NAME, e.g. jaxsv params new valve25 --from moog31 ... "
-                         "(a parameter file called 'new': write ./new)")
+        if a.new_name is None:
+            raise InputError("params new: give the new set's NAME, e.g. jaxsv params new valve25 --from moog31 ... "
+                             "(a parameter file called 'new': write ./new)")
+        return run_params_new(a)
+    given = [flag for flag, dest in _NEW_OPTIONS.items() if getattr(a, dest) is not None]
+    if given or a.new_name is not None:
+        raise InputError(f"{', '.join(given) or 'a second NAME ' + repr(a.new_name)}: only with 'jaxsv params new NAME --from BASE ...'")
     if a.name is None:
         print("built-in parameter sets:")
         for n in available_params():
@@ -107,8 +108,7 @@ def run_params(a) -> int:
 def _catalogue_figures(a):
     from ..params.catalogue import CatalogueFigures
 
-    missing = [o for o, v in (("--from", a.base), ("--rated-current", a.rated_current), ("--rated-flow", a.rated_flow))
-               if v is None]
+    missing = [flag for flag in ("--from", "--rated-current", "--rated-flow") if getattr(a, _NEW_OPTIONS[flag]) is None]
     if missing:
         raise InputError(f"params new: give {', '.join(missing)} (e.g. --from moog31 --rated-current 25mA --rated-flow 2.5gpm@1000psi)")
     flow, at, drop = a.rated_flow.partition("@")
