@@ -14,17 +14,22 @@ Built on :mod:`jaxsv` (which never imports this package):
 * :mod:`~identification.residuals`: the plain time-domain residual.
 """
 
-from .experiments import FrequencyDomain as FrequencyDomain
-from .experiments import StaticCurveExperiment as StaticCurveExperiment
-from .experiments import TimeDomain as TimeDomain
-from .experiments import fit_settings as fit_settings
-from .fit import FitError as FitError
-from .fit import FitResult as FitResult
-from .fit import fit as fit
-from .free import FreeParameters as FreeParameters
-from .free import free_parameters as free_parameters
-from .rational import RationalFit as RationalFit
-from .rational import levy_fit as levy_fit
-from .rational import physical_initialisation as physical_initialisation
-from .rational import sanathanan_koerner as sanathanan_koerner
-from .residuals import time_residuals as time_residuals
+from jaxsv.lazy import lazy_package
+
+# names load on first use (``jaxsv inspect`` imports no JAX)
+lazy_package(__name__, {
+    "FrequencyDomain": ("experiments", "FrequencyDomain"),
+    "StaticCurveExperiment": ("experiments", "StaticCurveExperiment"),
+    "TimeDomain": ("experiments", "TimeDomain"),
+    "fit_settings": ("experiments", "fit_settings"),
+    "FitError": ("fit", "FitError"),
+    "FitResult": ("fit", "FitResult"),
+    "fit": ("fit", "fit"),
+    "FreeParameters": ("free", "FreeParameters"),
+    "free_parameters": ("free", "free_parameters"),
+    "RationalFit": ("rational", "RationalFit"),
+    "levy_fit": ("rational", "levy_fit"),
+    "physical_initialisation": ("rational", "physical_initialisation"),
+    "sanathanan_koerner": ("rational", "sanathanan_koerner"),
+    "time_residuals": ("residuals", "time_residuals"),
+})

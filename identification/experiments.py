@@ -256,7 +256,14 @@ class StaticCurveExperiment(eqx.Module):
     A point whose steady state did not converge, or converged outside the physical pressure
     range of its circuits (:func:`jaxsv.analysis.static_curves.physical_pressures`), has a NaN residual: a fit
     refuses such a start (:meth:`failure` says where) and rejects steps that lead there, so
-    it never takes a non-converged steady state as data."""
+    it never takes a non-converged steady state as data.
+
+    ``sweep`` is the input channel ``x`` is of (default the drive: a curve against current; or
+    ``load_pressure`` [Pa]: flow against load pressure at a fixed current), ``inputs`` the other
+    inputs held fixed (SI; e.g. ``{"current": 0.025}``). The bench reads ``output + offset``
+    (a sensor tare, SI); a fit moves ``offset`` when ``tare`` names it (experiments with the
+    same name share one), and chooses the sign of ``y`` when ``polarity`` names the group
+    (:func:`identification.fit.fit`)."""
 
     system: object = eqx.field(static=True)
     drive: str = eqx.field(static=True)
@@ -267,9 +274,18 @@ class StaticCurveExperiment(eqx.Module):
     nodes: jnp.ndarray
     index: jnp.ndarray
     name: str = eqx.field(static=True, default="static curve")
+    sweep: str = eqx.field(static=True, default="")
+    inputs: dict = dataclasses.field(default_factory=dict)
+    offset: jnp.ndarray = dataclasses.field(default_factory=lambda: jnp.asarray(0.0))
+    tare: str | None = eqx.field(static=True, default=None)
+    polarity: str | None = eqx.field(static=True, default=None)
 
-    def __init__(self, system, drive, output, x, y, noise, name="static curve"):
+    def __init__(self, system, drive, output, x, y, noise, name="static curve", *, sweep=None, inputs=None, offset=0.0,
+                 tare=None, polarity=None):
         self.system, self.drive, self.output, self.name = system, drive, output, name
+        self.sweep, self.tare, self.polarity = sweep or drive, tare, polarity
+        self.inputs = {k: jnp.asarray(v, dtype=float) for k, v in (inputs or {}).items()}
+        self.offset = jnp.asarray(offset, dtype=float)
         xs = np.asarray(x, dtype=float)
         nodes, index = np.unique(xs, return_inverse=True)
         self.x, self.y, self.noise = jnp.asarray(xs), jnp.asarray(y, dtype=float), jnp.asarray(noise, dtype=float)
@@ -288,13 +304,19 @@ class StaticCurveExperiment(eqx.Module):
         from jaxsv.linalg import solve
 
         frozen = jax.lax.stop_gradient(params)
-        guess = steady_states(self.system, frozen, self.nodes)
+        if self.sweep == self.drive:
+            guess = steady_states(self.system, frozen, self.nodes, inputs=self.inputs or None)
+        else:  # a curve against another input at a fixed drive: continuation from the null to each point
+            fixed = {k: v for k, v in self.inputs.items() if k != self.drive}
+            guess = steady_states(self.system, frozen, jnp.full_like(self.nodes, self.inputs[self.drive]),
+                                  inputs={**fixed, self.sweep: self.nodes})
         scale = jax.lax.stop_gradient(self.system.state_scales(params))
         held = jnp.asarray([n in self.system.free_integrators for n in self.system.state_names])
 
         def one(xk, x_star):
             u = {n: jnp.asarray(self.system.input_defaults.get(n, 0.0)) for n in self.system.input_names}
-            u[self.drive] = xk
+            u.update(self.inputs)
+            u[self.sweep] = xk
             f = lambda z, p: self.system.rhs(0.0, z * scale, u, p) / scale / _RATE_SCALE
             z = x_star / scale
             J = jnp.where(held[:, None], jnp.eye(z.shape[0]), jax.lax.stop_gradient(jax.jacfwd(f)(z, frozen)))
@@ -311,7 +333,7 @@ class StaticCurveExperiment(eqx.Module):
         return jnp.where(ok, y, jnp.nan)[self.index]
 
     def residuals(self, params):
-        return (self.predict(params) - self.y) / self.noise
+        return (self.predict(params) + self.offset - self.y) / self.noise
 
     def failure(self, params) -> str | None:
         """Where the model has no converged, physical steady state (``None`` if everywhere)."""
@@ -319,8 +341,8 @@ class StaticCurveExperiment(eqx.Module):
         bad = np.asarray(self.nodes)[~np.asarray(ok)]
         if not bad.size:
             return None
-        unit = dict(self.system.input_units).get(self.drive, "")
-        return (f"no converged, physical steady state at {bad.size} of {np.size(self.nodes)} {self.drive} values "
+        unit = dict(self.system.input_units).get(self.sweep, "")
+        return (f"no converged, physical steady state at {bad.size} of {np.size(self.nodes)} {self.sweep} values "
                 f"(from {bad.min():.4g} to {bad.max():.4g} {unit})")
 
     @property

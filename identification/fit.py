@@ -94,8 +94,62 @@ class _Objective(eqx.Module):
 
     def __call__(self, z):
         p = self.free.apply(self.params, z)
-        r = jnp.concatenate([e.residuals(p) for e in self.experiments])
+        r = jnp.concatenate([e.residuals(p) for e in with_tares(self.experiments, self.free.nuisance(z))])
         return robust_transform(r, self.robust, self.robust_c)
+
+
+def with_tares(experiments, tares: Mapping) -> list:
+    """The experiments with the tare each names (``experiment.tare``) set to its value in
+    ``tares`` (name -> SI value); others as they are."""
+    return [eqx.tree_at(lambda e: e.offset, e, jnp.asarray(tares[e.tare], dtype=float))
+            if getattr(e, "tare", None) in tares else e for e in experiments]
+
+
+def _tares(experiments) -> dict:
+    """The nuisance parameters for the experiments' fitted tares: name -> ``(start 0, low,
+    high, SI unit)``, the bounds half the measured span of the experiments sharing it either
+    side of 0 (an offset larger than that is not a tare)."""
+    out = {}
+    for e in experiments:
+        if getattr(e, "tare", None):
+            half = 0.5 * float(np.ptp(np.asarray(e.y))) or 1.0
+            unit = dict(e.system.output_units).get(e.output, "")
+            old = out.get(e.tare, (0.0, 0.0, 0.0, unit))
+            out[e.tare] = (0.0, min(old[1], -half), max(old[2], half), unit)
+    return out
+
+
+def _choose_polarity(experiments, R, robust=None):
+    """The sign of the measured ``y`` of each polarity group (``experiment.polarity``): the one
+    whose residuals at the start (``R``: the rows of every start) are the smaller, with the
+    group's mean residual taken out where a tare of it is fitted. Returns the experiments (a
+    reversed group's ``y`` negated), ``R`` to match (the model is unchanged, so the Jacobian
+    is), and one line per group saying what was chosen and why."""
+    groups, k0 = {}, 0
+    for i, e in enumerate(experiments):
+        if getattr(e, "polarity", None):
+            groups.setdefault(e.polarity, []).append((i, k0))
+        k0 += e.size
+    if groups and robust is not None:
+        raise ValueError("a polarity chosen by the fit needs least squares (robust=None): the residuals are compared")
+    experiments, R, lines = list(experiments), np.array(R), []
+    for name, members in groups.items():
+        def cost(sign):
+            total = 0.0
+            for i, k in members:
+                e = experiments[i]
+                r = R[0, k:k + e.size] + (1 - sign) * np.asarray(e.y) / np.asarray(e.noise)  # (pred - sign y) / noise
+                total += float(np.sum(np.square(r - np.mean(r) if getattr(e, "tare", None) else r)))
+            return 0.5 * total
+        kept, flipped = cost(1.0), cost(-1.0)
+        if flipped < kept:
+            for i, k in members:
+                e = experiments[i]
+                R[:, k:k + e.size] += 2 * np.asarray(e.y) / np.asarray(e.noise)
+                experiments[i] = eqx.tree_at(lambda x: x.y, e, -e.y)
+        lines.append(f"polarity of {name}: {'REVERSED' if flipped < kept else 'as read'} (chosen by the better fit at the start: "
+                     f"cost {kept:.4g} as read, {flipped:.4g} reversed)")
+    return experiments, R, lines
 
 
 def _by_row(f, z, aux, rows):
@@ -216,6 +270,9 @@ class FitResult:
     flags: list = dataclasses.field(default_factory=list)  # what makes the result untrustworthy, one line each
     warnings: list = dataclasses.field(default_factory=list)  # what limits it (parameters correlated above CORRELATED)
     noise: dict = dataclasses.field(default_factory=dict)  # experiment name -> noise_scales(experiment)
+    experiments: tuple = ()  # the experiments as fitted: fitted tares set, chosen polarities applied
+    notes: list = dataclasses.field(default_factory=list)  # polarities chosen, geometry constraints that bind
+    start_residuals: dict = dataclasses.field(default_factory=dict)  # experiment name -> residuals at the start
 
     @property
     def trustworthy(self) -> bool:
@@ -237,7 +294,8 @@ class FitResult:
             # a standard error is a difference: the unit's offset (K -> degC) must not enter it
             se = shown(self.std_errors[k]) - shown(0.0)
             lines.append(f"{n:28s} {shown(self.start_values[k]):12.6g} {shown(self.estimates[k]):12.6g} {se:11.3g} "
-                         f"{100 * rel:6.2f}%  [{shown(self.ci95[k, 0]):.6g}, {shown(self.ci95[k, 1]):.6g}] {unit}")
+                         f"{100 * rel:6.2f}%  [{shown(self.ci95[k, 0]):.6g}, {shown(self.ci95[k, 1]):.6g}] {unit}"
+                         + ("" if self.free.is_physical(k) else "  (nuisance: not in the parameter file)"))
         return "\n".join(lines)
 
     def report(self) -> str:
@@ -251,7 +309,7 @@ class FitResult:
         ]
         if self.start_costs.size > 1:
             out.append(f"multi-start: {self.start_costs.size} starts, costs from {np.nanmin(self.start_costs):.4g} to {np.nanmax(self.start_costs):.4g}")
-        out += [f"PROBLEM: {f}" for f in self.flags] + [f"WARNING: {w}" for w in self.warnings]
+        out += [f"PROBLEM: {f}" for f in self.flags] + [f"WARNING: {w}" for w in self.warnings] + [f"note: {n}" for n in self.notes]
         for name, scales in self.noise.items():
             for q, (sigma, si) in scales.items():
                 v, unit = to_display(q, sigma, si)
@@ -269,7 +327,8 @@ class FitResult:
         physical = self.physical_residual_rms()
         for name, r in self.residuals.items():
             extra = "; ".join(f"{q} {v:.4g} {unit}" for q, (v, unit) in physical.get(name, {}).items())
-            out.append(f"residual RMS (noise units) {name}: {float(np.sqrt(np.mean(np.square(r)))):.4g} over {np.size(r)} points"
+            out.append(f"residual RMS (noise units) {name}: {float(np.sqrt(np.mean(np.square(r)))):.4g} over {np.size(r)} points, "
+                       f"chi2 {float(np.sum(np.square(r))):.4g}"
                        + (f" (physical: {extra})" if extra else ""))
         return "\n".join(out)
 
@@ -289,16 +348,23 @@ class FitResult:
         return out
 
     def to_dict(self) -> dict:
-        """JSON-ready summary."""
+        """JSON-ready summary (the correlations of the physical parameters; the nuisance ones apart)."""
+        physical = [k for k in range(len(self.free.names)) if self.free.is_physical(k)]
+
+        def entry(k):
+            return {"unit": self.free.units[k], "start": float(self.start_values[k]), "estimate": float(self.estimates[k]),
+                    "std_error": float(self.std_errors[k]), "ci95": [float(x) for x in self.ci95[k]]}
+
         return {
             "method": self.method, "converged": self.converged, "trustworthy": self.trustworthy, "flags": list(self.flags),
             "warnings": list(self.warnings),
             "message": self.message, "iterations": self.iterations,
             "seconds": self.seconds, "cost": self.cost, "chi2": self.chi2, "dof": self.dof, "noise_known": self.noise_known,
-            "parameters": {n: {"unit": self.free.units[k], "start": float(self.start_values[k]), "estimate": float(self.estimates[k]),
-                               "std_error": float(self.std_errors[k]), "ci95": [float(x) for x in self.ci95[k]]}
-                           for k, n in enumerate(self.free.names)},
-            "correlation": self.correlation.tolist(),
+            "parameters": {n: entry(k) for k, n in enumerate(self.free.names) if k in physical},
+            "nuisance": {n: entry(k) for k, n in enumerate(self.free.names) if k not in physical},  # tares: not in the set
+            "notes": list(self.notes),
+            "chi2_per_experiment": {k: float(np.sum(np.square(v))) for k, v in self.residuals.items()},
+            "correlation": self.correlation[np.ix_(physical, physical)].tolist(),
             "identifiability": {"singular_values": self.identifiability.singular_values.tolist(),
                                 "condition_number": self.identifiability.condition_number,
                                 "null_directions": self.identifiability.null_directions,
@@ -320,6 +386,8 @@ class FitResult:
 
         notes = dict(sources or {})
         for k, n in enumerate(self.free.names):
+            if not self.free.is_physical(k):
+                continue  # a tare: in the report, not in the parameter set
             problems = [f for f in self.flags if f.startswith(n) or f" {n} " in f" {f} "]
             start = f"; start {self.start_values[k]:.6g}" + (f" ({notes[n]})" if notes.get(n) else "")
             notes[n] = (f"fitted: {self.estimates[k]:.6g} +- {self.std_errors[k]:.3g} {self.free.units[k]} (1 sigma), "
@@ -421,7 +489,7 @@ def fit(
     if not experiments:
         raise ValueError("no experiments to fit")
     t_start = time.perf_counter()
-    fp = free_parameters(params, list(free), bounds)
+    fp = free_parameters(params, list(free), bounds, nuisance=_tares(experiments))
     obj = _Objective(params, tuple(experiments), fp, robust, float(robust_c))
     z0 = fp.z(fp.values(params))
     Z = jnp.asarray(_starts(fp, z0, starts, seed))
@@ -435,6 +503,9 @@ def fit(
     ok0 = np.all(np.isfinite(R), axis=1) & np.all(np.isfinite(J), axis=(1, 2))
     if not ok0[0]:
         raise FitError(evaluation_error(experiments, fp.apply(params, jnp.asarray(z0)), "the starting parameters"))
+    experiments, R, choices = _choose_polarity(experiments, R, robust)
+    obj = _Objective(params, tuple(experiments), fp, robust, float(robust_c))
+    R_start = R[0].copy()
     reversed_ = _opposite(experiments, R[0]) if robust is None else []
     for line in reversed_:
         print(f"warning: {line}", file=sys.stderr)
@@ -449,7 +520,8 @@ def fit(
     Rb, Jb = R[best], J[best]
     fitted = fp.apply(params, jnp.asarray(zb))
     theta = np.asarray(fp.theta(jnp.asarray(zb)))
-    dth = np.asarray(fp.dtheta_dz(jnp.asarray(zb)))
+    T = np.asarray(fp.jacobian(jnp.asarray(zb)))  # d theta / d z: diagonal unless a constraint links two parameters
+    dth = np.diagonal(T)
     chi2 = float(np.sum(Rb**2))
     dof = n - p
     known = (robust is None) if noise_known is None else noise_known
@@ -459,21 +531,27 @@ def fit(
         cov_z = s2 * np.linalg.inv(JtJ)
     except np.linalg.LinAlgError:
         cov_z = s2 * np.linalg.pinv(JtJ)
-    cov = cov_z * np.outer(dth, dth)
+    cov = T @ cov_z @ T.T
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     sez = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
-    lo = np.asarray(fp.theta(jnp.asarray(zb - 1.96 * sez)))
-    hi = np.asarray(fp.theta(jnp.asarray(zb + 1.96 * sez)))
+    if fp.constraints:  # a linked parameter's interval: its own coordinate moved, the others held
+        shift = lambda sign: np.array([float(fp.theta(jnp.asarray(zb + sign * 1.96 * sez[k] * np.eye(p)[k]))[k]) for k in range(p)])
+    else:
+        shift = lambda sign: np.asarray(fp.theta(jnp.asarray(zb + sign * 1.96 * sez)))
+    lo, hi = shift(-1.0), shift(1.0)
     ci = np.stack([np.minimum(lo, hi), np.maximum(lo, hi)], axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = np.clip(cov / np.outer(se, se), -1.0, 1.0)  # a singular J^T J: round-off beyond +-1, or inf
-    dlnth_dz = np.where(theta != 0, dth / np.where(theta != 0, theta, 1.0), dth)  # signed zero-valued: per unit
+    # per relative change; a nuisance parameter (a tare, near 0) per half its range
+    per = np.array([theta[k] if fp.is_physical(k) else 0.5 * (fp.upper[k] - fp.lower[k]) for k in range(p)])
+    dlnth_dz = np.where(per != 0, dth / np.where(per != 0, per, 1.0), dth)  # signed zero-valued: per unit
     with np.errstate(invalid="ignore", divide="ignore"):  # a parameter on its bound: d theta / d z = 0
-        J_rel = np.nan_to_num(Jb / dlnth_dz[None, :])
+        J_rel = np.nan_to_num(Jb @ np.linalg.pinv(T) * per[None, :] if fp.constraints else Jb / dlnth_dz[None, :])
     ident = _identifiability(J_rel, list(fp.names), correlation=corr)
-    pieces, k0 = {}, 0
+    pieces, at_start, k0 = {}, {}, 0
     for e in experiments:
         pieces[getattr(e, "name", type(e).__name__)] = Rb[k0:k0 + e.size]
+        at_start[getattr(e, "name", type(e).__name__)] = R_start[k0:k0 + e.size]
         k0 += e.size
     converged = bool(done[best]) and message in CONVERGED
     flags = reversed_ + _flags(fp, zb, theta, ci, ident, chi2, dof, known, fitted)
@@ -481,9 +559,11 @@ def fit(
                 + ", ".join(f"{a} ~ {b} {r:+.4f}" for a, b, r in ident.correlated[:3]) + (", ..." if len(ident.correlated) > 3 else "")
                 + "): the data determine mainly their combinations; the intervals of each (a linearisation along a narrow valley "
                 "of the cost) may be optimistic; fix one, or add data that separates them"] if ident.correlated else []
+    final = with_tares(experiments, {n: float(v) for n, v in fp.nuisance(jnp.asarray(zb)).items()})
     return FitResult(fitted, params, fp, theta, fp.values(params), se, ci, corr, cov, 0.5 * chi2, chi2, dof, known, it, converged,
                      message, history, pieces, ident, cost, time.perf_counter() - t_start, method, flags, warnings,
-                     {getattr(e, "name", type(e).__name__): noise_scales(e) for e in experiments})
+                     {getattr(e, "name", type(e).__name__): noise_scales(e) for e in experiments}, tuple(final),
+                     choices + fp.active(zb), at_start)
 
 
 def noise_scales(experiment) -> dict:
@@ -541,8 +621,14 @@ def _flags(fp, z, theta, ci, ident, chi2, dof, known, fitted) -> list:
 
     flags = []
     at = fp.bound_reached(np.asarray(z))
+    geometry = {**{(i, "upper"): c for i, _, _, c in fp.constraints}, **{(k, side): c for k, side, c in fp.tightened}}
     for k, n in enumerate(fp.names):
-        if at[k]:
+        c = geometry.get((k, at[k]))
+        if c is not None:
+            flags.append(f"{n} = {theta[k]:.6g} {fp.units[k]} reached its {at[k]} bound, set by the geometry constraint "
+                         f"{c.name} <= {c.factor:.4g} {c.limit} ({c.why}): the data ask for geometry no valve has; its interval "
+                         "means nothing (the model lacks an effect, or another parameter is wrong)")
+        elif at[k]:
             b = fp.lower[k] if at[k] == "lower" else fp.upper[k]
             flags.append(f"{n} = {theta[k]:.6g} {fp.units[k]} reached its {at[k]} bound {b:.6g}: the data push it beyond; "
                          "its interval means nothing (widen the bound with --bound if that is physical, or the model lacks an effect)")

@@ -29,9 +29,11 @@ def _panels(e) -> int:
     return 2 if isinstance(e, FrequencyDomain) else 1
 
 
-def _curves(e, params, units_of):
+def _curves(e, params, units_of, residual=None):
     """Per panel of experiment ``e``: ``(x, measured, model, x label, y label, residual)`` in
-    display units, the residual noise-scaled ((model - measured) / noise)."""
+    display units, the residual noise-scaled ((model - measured) / noise). A static curve's
+    ``residual`` at ``params``, where given, spares a new solve (the model as the bench reads
+    it, tare included, is the measured value plus residual times noise)."""
     if isinstance(e, TimeDomain):
         pred, t = e.predict(params), np.asarray(e.times) * 1e3
         out = []
@@ -52,12 +54,12 @@ def _curves(e, params, units_of):
                 (f, np.rad2deg(np.unwrap(np.angle(Hd))), np.rad2deg(np.unwrap(np.angle(Hm))), "frequency [Hz]", "phase [deg]",
                  np.angle(rho) / np.asarray(e.noise_phase))]
     if isinstance(e, StaticCurveExperiment):
-        xd, xu = to_display(e.drive, np.asarray(e.x), units_of.get(e.drive, "A"))
+        xd, xu = to_display(e.sweep, np.asarray(e.x), units_of.get(e.sweep, "A"))
         ym, yu = to_display(e.output, np.asarray(e.y), units_of[e.output])
-        pred = np.asarray(e.predict(params))
+        y, noise = np.asarray(e.y), np.asarray(e.noise)
+        pred = y + np.asarray(residual) * noise if residual is not None else np.asarray(e.predict(params) + e.offset)
         yp, _ = to_display(e.output, pred, units_of[e.output])
-        return [(xd, ym, yp, f"{e.drive} [{xu}]", f"{LABELS.get(e.output, e.output)} [{yu}]",
-                 (pred - np.asarray(e.y)) / np.asarray(e.noise))]
+        return [(xd, ym, yp, f"{e.sweep} [{xu}]", f"{LABELS.get(e.output, e.output)} [{yu}]", (pred - y) / noise)]
     raise TypeError(f"cannot plot a {type(e).__name__}")
 
 
@@ -75,10 +77,12 @@ def _title(e, experiments) -> str:
 
 
 def plot_fit(params, experiments, path, *, title: str = "", overwrite: bool = False, start=None,
-             labels: tuple = ("fitted model", "starting model")):
+             labels: tuple = ("fitted model", "starting model"), residuals: tuple = ({}, {})):
     """Measured data against the model at ``params`` (a fit's or a diagnosis' best explanation)
     and, dashed, at ``start`` (the starting or healthy parameter set), for each experiment: a
-    row of panels, and beneath it the noise-scaled residuals of both models."""
+    row of panels, and beneath it the noise-scaled residuals of both models. ``residuals``:
+    the noise-scaled residuals at ``params`` and at ``start`` by experiment name, where known
+    (a fit's), which static curves draw without solving again."""
     p = check_writable(path, overwrite)
     n = max(_panels(e) for e in experiments)
     fig, axes = plt.subplots(2 * len(experiments), n, figsize=(4.4 * n + 0.6, 3.9 * len(experiments) + 0.6), squeeze=False,
@@ -86,8 +90,8 @@ def plot_fit(params, experiments, path, *, title: str = "", overwrite: bool = Fa
     for k, e in enumerate(experiments):
         top, bottom = axes[2 * k], axes[2 * k + 1]
         units_of = {**dict(e.system.output_units), **dict(e.system.input_units)}
-        fitted = _curves(e, params, units_of)
-        started = _curves(e, start, units_of) if start is not None else [None] * len(fitted)
+        fitted = _curves(e, params, units_of, residuals[0].get(e.name))
+        started = _curves(e, start, units_of, residuals[1].get(e.name)) if start is not None else [None] * len(fitted)
         name = _title(e, experiments)
         for ax, rax, c, c0 in zip(top, bottom, fitted, started):
             x, ym, yp, xlab, ylab, res = c

@@ -87,6 +87,8 @@ QUANTITIES: dict[str, tuple[str, tuple[str, ...]]] = {
     "lvdt_voltage": ("V", (r"e_?p|lvdt|lvdt_?(voltage|output|out|signal)|feedback_?voltage|u_?lvdt",)),
     "pressure_A": ("Pa", (r"p_?a|pressure_?a|port_?a_?pressure|p_?port_?a",)),
     "pressure_B": ("Pa", (r"p_?b|pressure_?b|port_?b_?pressure|p_?port_?b",)),
+    # the drop across the valve's metering lands, P_s - P_r - |P_L| (a flow-load test's axis)
+    "valve_pressure_drop": ("Pa", (r"valve_?(pressure_?drop|p_?drop|delta_?p|dp|δ_?p|drop)|p_?v|dp_?v|pressure_?drop",)),
     "load_pressure": ("Pa", (r"p_?l|p_?load|delta_?p|dp|δ_?p|load_?pressure|(differential|diff)_?pressure|p_?a_p_?b",)),
     "supply_pressure": ("Pa", (r"p_?s|p_?supply|supply_?pressure|supply",)),
     "return_pressure": ("Pa", (r"p_?t|p_?r|p_?tank|return_?pressure|tank_?pressure",)),
@@ -220,7 +222,7 @@ class BenchTable:
         if "frequency" in q:
             tries["frequency response"] = lambda: read_frequency_response(self)
         for x, y in (("current", "flow"), ("current", "load_pressure"), ("current", "leakage"), ("load_pressure", "flow"),
-                     ("voltage", "flow"), ("voltage", "load_pressure"), ("voltage", "leakage")):
+                     ("valve_pressure_drop", "flow"), ("voltage", "flow"), ("voltage", "load_pressure"), ("voltage", "leakage")):
             if {x, y} <= q:
                 tries[f"static curve {x} -> {y}"] = lambda x=x, y=y: read_static_curve(self, x=x, y=y)
         out = {}

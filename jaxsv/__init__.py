@@ -18,40 +18,36 @@ interfaces every valve family implements, :mod:`~jaxsv.family` the family record
 layers read; :mod:`~jaxsv.faults` transforms parameter sets; :mod:`~jaxsv.signals` drives inputs.
 """
 
-from . import components as components
-from . import family as family
-from . import faults as faults
-from . import fluids as fluids
-from . import parameters as parameters
-from . import parts as parts
-from . import physics as physics
-from . import signals as signals
-from . import units as units
-from . import valves as valves
-from .family import Family as Family
-from .family import families as families
-from .family import get_family as get_family
-from .faults import apply_fault as apply_fault
-from .faults import apply_faults as apply_faults
-from .faults import list_faults as list_faults
-from .parameters import ParameterError as ParameterError
-from .params import available as available_params
-from .params import load_params as load_params
-from .params import read_param_file as read_param_file
-from .params import save_params as save_params
-from .simulate import SimulationError as SimulationError
-from .simulate import SimulationResult as SimulationResult
-from .simulate import SolverSettings as SolverSettings
-from .simulate import simulate as simulate
-from .simulate import simulate_batch as simulate_batch
-from .system import System as System
-from .systems import ActuatorLoad as ActuatorLoad
-from .systems import BlockedPorts as BlockedPorts
-from .systems import ClosedLoop as ClosedLoop
-from .systems import OpenLoop as OpenLoop
-from .systems import PressureLoad as PressureLoad
-from .valves import TwoStageParams as TwoStageParams
-from .valves import TwoStageValve as TwoStageValve
+from .lazy import lazy_package
+
+# names load on first use, so that a command which needs no JAX (``jaxsv inspect``) starts
+# without importing it: ``import jaxsv`` costs milliseconds
+lazy_package(__name__, {
+    "Family": ("family", "Family"),
+    "families": ("family", "families"),
+    "get_family": ("family", "get_family"),
+    "apply_fault": ("faults", "apply_fault"),
+    "apply_faults": ("faults", "apply_faults"),
+    "list_faults": ("faults", "list_faults"),
+    "ParameterError": ("parameters", "ParameterError"),
+    "available_params": ("params", "available"),
+    "load_params": ("params", "load_params"),
+    "read_param_file": ("params", "read_param_file"),
+    "save_params": ("params", "save_params"),
+    "SimulationError": ("simulate", "SimulationError"),
+    "SimulationResult": ("simulate", "SimulationResult"),
+    "SolverSettings": ("simulate", "SolverSettings"),
+    "simulate": ("simulate", "simulate"),
+    "simulate_batch": ("simulate", "simulate_batch"),
+    "System": ("system", "System"),
+    "ActuatorLoad": ("systems", "ActuatorLoad"),
+    "BlockedPorts": ("systems", "BlockedPorts"),
+    "ClosedLoop": ("systems", "ClosedLoop"),
+    "OpenLoop": ("systems", "OpenLoop"),
+    "PressureLoad": ("systems", "PressureLoad"),
+    "TwoStageParams": ("valves", "TwoStageParams"),
+    "TwoStageValve": ("valves", "TwoStageValve"),
+}, submodules=("components", "family", "faults", "fluids", "parameters", "parts", "physics", "signals", "units", "valves"))
 
 __version__ = "0.1.0"
 

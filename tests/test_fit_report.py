@@ -41,14 +41,14 @@ def _data(k, sigma, n=40, seed=0):
 
 def test_a_fit_that_reaches_its_bound_says_so_and_still_saves(tmp_path, moog31):
     x, y = _data(0.61 * 0.05, 1e-4)  # wants ports.w = 50 mm
-    res = fit(moog31, [Gain(x, y, 1e-4)], ["ports.w"], bounds={"ports.w": (0.001, 0.02)})
+    res = fit(moog31, [Gain(x, y, 1e-4)], ["ports.w"], bounds={"ports.w": (0.001, 0.012)})  # inside pi d_spool = 12.6 mm
     assert res.converged and not res.trustworthy
-    assert res.estimates[0] <= 0.02
+    assert res.estimates[0] <= 0.012
     text = res.report()
-    assert "reached its upper bound 0.02" in text and "NOT a trustworthy fit" in text
+    assert "reached its upper bound 0.012" in text and "NOT a trustworthy fit" in text
     assert any("chi2/dof" in f for f in res.flags)  # the bound leaves the data unexplained
     reloaded = jaxsv.load_params(res.save(tmp_path / "fitted.toml"))
-    assert float(P.get(reloaded, "ports.w")) == pytest.approx(0.02)
+    assert float(P.get(reloaded, "ports.w")) == pytest.approx(0.012)
     assert res.to_dict()["flags"] == res.flags and res.to_dict()["trustworthy"] is False
 
 
@@ -64,7 +64,7 @@ def test_parameters_that_only_act_as_a_product_are_not_called_determined(moog31)
 
 
 def test_a_good_fit_is_trustworthy_and_a_bad_noise_level_is_named(moog31):
-    x, y = _data(0.0119 * 0.61 * 1.05, 1e-4)
+    x, y = _data(0.0119 * 0.61 * 0.95, 1e-4)  # 1.05 x would be 99 % of the spool circumference, at its bound
     good = fit(moog31, [Gain(x, y, 1e-4)], ["ports.w"])
     assert good.trustworthy and good.flags == [] and good.report().startswith("fit (lm): converged")
     # the noise used and the residuals in physical units are reported
@@ -94,9 +94,13 @@ def test_implausible_geometry_is_named(moog31):
     found = implausible(p)
     assert any("exceeds the spool circumference" in f and "(3.98x)" in f for f in found)
     assert any("pilot.D01 = 1.2 mm is wider than the nozzle pilot.DN1 = 0.35 mm (3.43x)" in f for f in found)
+    # a fit cannot reach it: the port stops at the circumference of the spool, and says why
     x, y = _data(0.61 * 0.05, 1e-4)
     res = fit(moog31, [Gain(x, y, 1e-4)], ["ports.w"])
-    assert any(f.startswith("implausible geometry: port width") for f in res.flags)
+    assert res.estimates[0] == pytest.approx(np.pi * 0.004, rel=1e-3) and not implausible(res.params)
+    assert any(f.startswith("ports.w = 0.0125") and "set by the geometry constraint ports.w <= 3.142 spool.d_spool" in f
+               for f in res.flags)
+    assert any(n.startswith("ports.w <= 3.142 spool.d_spool") for n in res.notes)
 
 
 def test_data_running_against_the_model_are_named_as_a_reversed_polarity(moog31, capsys):

@@ -143,7 +143,7 @@ def write_labview_export(path, n, gain=2.03, plots=1, seed=0):
 
 def test_a_52000_row_labview_export_fits_to_the_end_and_reports_what_it_did(tmp_path):
     """The fit of a whole LabVIEW export (52,000 rows) finishes, in a subprocess
-    under a timeout (it used to deadlock); a parameter held by a bound below what the data want
+    under a timeout (it used to deadlock); a parameter held by a bound below what the data want (inside the spool circumference, 12.6 mm)
     gives exit status 3 with every file written and the problem named; the report keeps the
     command, the noise derived from the printed resolution, and physical residuals; --invert
     turns a reversed flow round."""
@@ -153,15 +153,15 @@ def test_a_52000_row_labview_export_fits_to_the_end_and_reports_what_it_did(tmp_
     out = tmp_path / "fit"
     t0 = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "jaxsv.cli", "fit", str(data), "--kind", "static", "--free", "ports.w",
-                          "--bound", "ports.w=0.005:0.015", "--invert", "flow", "--max-iterations", "8", "--out", str(out)],
+                          "--bound", "ports.w=0.005:0.012", "--invert", "flow", "--max-iterations", "8", "--out", str(out)],
                          capture_output=True, text=True, timeout=400)
     seconds = time.perf_counter() - t0
     assert run.returncode == 3, run.stderr
-    assert "52000 residuals" in run.stderr and "reached its upper bound 0.015" in run.stderr
+    assert "52000 residuals" in run.stderr and "reached its upper bound 0.012" in run.stderr
     assert sorted(p.name for p in out.iterdir()) == ["fit.png", "fitted.toml", "report.json", "report.txt"]
     text = (out / "report.txt").read_text()
-    assert text.startswith("jaxsv fit ") and "--bound ports.w=0.005:0.015" in text.splitlines()[0]
-    assert "NOT a trustworthy fit" in text and "PROBLEM: ports.w = 0.015 m reached its upper bound" in text
+    assert text.startswith("jaxsv fit ") and "--bound ports.w=0.005:0.012" in text.splitlines()[0]
+    assert "NOT a trustworthy fit" in text and "PROBLEM: ports.w = 0.012 m reached its upper bound" in text
     assert "every free parameter is determined" not in text and "the data cannot determine: ports.w" in text
     # noise from the printed resolution: 0.1 GPM / sqrt(12) above 1 GPM, 0.01 GPM / sqrt(12) below, in L/min
     assert "noise of Q_L in flow.txt [Plot 0]: 0.01093 to 0.1093 L/min (per point)" in text, text
@@ -170,5 +170,5 @@ def test_a_52000_row_labview_export_fits_to_the_end_and_reports_what_it_did(tmp_
     assert report["residual_rms_physical"]["flow.txt [Plot 0]"]["Q_L"]["unit"] == "L/min" and report["trustworthy"] is False
     sources = jaxsv.read_param_file(out / "fitted.toml").sources
     assert sources["spool.d_spool"] == jaxsv.read_param_file("moog31").sources["spool.d_spool"] != ""
-    assert sources["ports.w"].startswith("fitted: 0.015") and "PROBLEM" in sources["ports.w"]
+    assert sources["ports.w"].startswith("fitted: 0.012") and "PROBLEM" in sources["ports.w"]
     assert seconds < 400

@@ -7,6 +7,9 @@ from __future__ import annotations
 
 from . import diagnose, example_data, fit, inspect
 
+LIGHT = ("inspect",)
+"""Commands whose parser and run import no JAX (``jaxsv`` starts them without it)."""
+
 
 def add_parser(sub) -> dict:
     handlers = {}

@@ -38,13 +38,32 @@ kinds:
   sweep   swept- or stepped-sine frequency responses with an amplitude column: compared with the
           nonlinear model's stepped-sine response at each sweep's amplitude (seed 001's test)
   bode    frequency responses compared with the model linearised at the operating point
-  static  a static curve (--curve, default current:flow): steady states of the model
+  static  static curves: steady states of the model. Several files are fitted jointly, each its
+          own curve: against the drive (current -> flow, load_pressure, leakage) or against
+          pressure at a fixed current (load_pressure or valve_pressure_drop -> flow)
+
+static files, one set-up each (FILE@KEY=VALUE,KEY=VALUE; every key optional):
+  curve=X:Y        the curve [the one curve 'jaxsv inspect' lists for the file; else --curve]
+  ports=P          open, loaded or blocked [blocked for current -> load_pressure or leakage, else
+                   open; or --ports]
+  current=VALUE    the fixed current of a curve against pressure, e.g. current=25mA [the file's
+                   current column where it is constant]
+  tare=VALUE|fit   a sensor offset of the file's Y, given (tare=0.2L/min) or fitted (an offset
+                   in the report, with its interval; not in fitted.toml)
+  polarity=P       Y as read, reversed, or auto (the sign that fits better at the start, said
+                   in the report)
+  A valve pressure drop is P_s - P_r - |P_L|, the load pressure taking the current's sign.
+  Options for all files: --curve, --ports, --tare QUANTITY=fit, --invert QUANTITY[=auto].
+  Geometry that must fit together (a port no wider than the spool circumference, orifices
+  below the nozzle bore) is enforced while fitting; the report says when it binds.
 
 examples:
   jaxsv example-data bench
   jaxsv fit bench/step.csv --free feedback_spring.Kf,torque_motor.M0,armature.Ka --out fit-step
   jaxsv fit bench/sweeps.csv --kind bode --free feedback_spring.Kf,spool.d_spool --out fit-bode
   jaxsv fit bench/flow.csv --kind static --free ports.w,torque_motor.M0 --noise flow=0.05L/min
+  jaxsv fit flow.csv@tare=fit pressure.csv leakage.csv dp.csv@current=25mA --kind static \
+      --free ports.w,ports.c_r --invert flow=auto --out fit-joint
 
 writes into --out: fitted.toml (the parameter set with the fitted values and their intervals
 as sources; reload it with --params), report.txt, report.json and fit.png (fitted vs measured).
@@ -62,7 +81,9 @@ def add_parser(sub) -> dict:
         "correlations and which parameters the data cannot determine. Check how a file reads with 'jaxsv inspect' first.",
         formatter_class=argparse.RawDescriptionHelpFormatter, epilog=_EPILOG,
     )
-    f.add_argument("data", nargs="+", help="bench file(s) of the same kind; all are fitted at once with shared parameters")
+    f.add_argument("data", nargs="+", metavar="FILE[@KEY=VALUE,...]",
+                   help="bench file(s) of the same kind; all are fitted at once with shared parameters "
+                        "(static: a set-up per file, see below)")
     f.add_argument("--free", required=True, metavar="NAME,NAME",
                    help="parameters to fit, comma separated (see 'jaxsv params'), e.g. feedback_spring.Kf,torque_motor.M0")
     f.add_argument("--kind", choices=KINDS, default="step", help="what the files hold [step]")
@@ -80,6 +101,7 @@ def add_parser(sub) -> dict:
     f.add_argument("--quiet", action="store_true", help="no progress lines (compiling, per iteration) on stderr")
     f.add_argument("--strict", action="store_true",
                    help="exit status 3 also for the report's warnings (parameters correlated above 0.99)")
+    f.set_defaults(ports=None)  # static: each file's ports follow from its curve unless given
     return {"fit": run_fit}
 
 
@@ -89,17 +111,20 @@ def add_data_options(p) -> None:
     p.add_argument("--output-var", default=None, metavar="NAME",
                    help="sweep/bode: the model output the response is of (x_v, x_p, e_p, Q_L ...) [x_v open loop, x_p closed loop]")
     deprecated(p, "--output", "--output-var", "output_var")
-    p.add_argument("--curve", default="current:flow", metavar="X:Y", help="static: the curve's quantities [current:flow]")
+    p.add_argument("--curve", default=None, metavar="X:Y",
+                   help="static: the curve's quantities in every file without its own curve= [each file's one curve]")
     p.add_argument("--noise", action="append", default=[], metavar="QUANTITY=VALUE",
                    help="measurement noise (1 sigma) of a column, with its unit: spool_position=0.3um, flow=0.05L/min; "
                         "for sweep/bode magnitude=1%% (of the ratio) and phase=0.5deg. Without it the noise is estimated "
                         "and the intervals are scaled by the residual")
     p.add_argument("--unit", action="append", default=[], metavar="COLUMN=UNIT", help="override or supply a column's unit")
     p.add_argument("--column", action="append", default=[], metavar="QUANTITY=COLUMN", help="say which column holds a quantity")
-    p.add_argument("--invert", action="append", default=[], metavar="QUANTITY",
-                   help="reverse the sign of a quantity's column (a bench wired with the other polarity), e.g. --invert flow")
-    p.add_argument("--tare", action="append", default=[], metavar="QUANTITY=VALUE",
-                   help="subtract a sensor offset from a quantity's column, with its unit: --tare flow=0.2L/min")
+    p.add_argument("--invert", action="append", default=[], metavar="QUANTITY[=auto]",
+                   help="reverse the sign of a quantity's column (a bench wired with the other polarity), e.g. --invert flow; "
+                        "static fits: --invert flow=auto chooses each file's sign by the better fit")
+    p.add_argument("--tare", action="append", default=[], metavar="QUANTITY=VALUE|fit",
+                   help="subtract a sensor offset from a quantity's column, with its unit: --tare flow=0.2L/min; "
+                        "static fits: --tare flow=fit fits one offset per file")
     add_conditions(p)  # the bench's supply pressure and oil temperature, as in every command
 
 
@@ -170,14 +195,24 @@ def _bounds(a, free) -> dict:
     return out
 
 
-def _adjustments(a):
+def _nuisance_options(a) -> tuple[set, set]:
+    """The quantities of ``--tare QUANTITY=fit`` and of ``--invert QUANTITY=auto`` (static fits)."""
+    fitted = {q for q, v in pairs(getattr(a, "tare", []), "tare").items() if v == "fit"}
+    auto = {t.partition("=")[0] for t in getattr(a, "invert", []) if t.partition("=")[2] == "auto"}
+    return fitted, auto
+
+
+def _adjustments(a, invert=(), tare=()):
     """``adjust(quantity, values)``: the columns with --invert and --tare applied (SI; the
-    tare is subtracted from the value as read, before the sign is reversed)."""
+    tare is subtracted from the value as read, before the sign is reversed); ``invert`` and
+    ``tare`` (``QUANTITY=VALUE`` texts) add a file's own."""
     from ..readers import QUANTITIES
 
-    invert = set(getattr(a, "invert", []))
-    tare = {q: parse_value(v, f"--tare {q}") for q, v in pairs(getattr(a, "tare", []), "tare").items()}
-    for q in invert | set(tare):
+    fitted, auto = _nuisance_options(a)
+    invert = {t for t in getattr(a, "invert", []) if t.partition("=")[0] not in auto} | set(invert)
+    given = {q: v for q, v in pairs(getattr(a, "tare", []), "tare").items() if q not in fitted}
+    tare = {q: parse_value(v, f"--tare {q}") for q, v in {**given, **pairs(list(tare), "tare")}.items()}
+    for q in invert | set(tare) | fitted | auto:
         if q not in QUANTITIES:
             raise InputError(f"--invert/--tare {q!r}: not a quantity; quantities are {', '.join(QUANTITIES)}")
     for q, (_, unit) in tare.items():
@@ -191,15 +226,18 @@ def _adjustments(a):
     return adjust
 
 
-def build_experiments(a, system, drive, const) -> tuple[list, bool]:
-    """The experiments of the files, and whether every noise level was given."""
+def build_experiments(a, system, drive, const, params=None) -> tuple[list, bool]:
+    """The experiments of the files, and whether every noise level was given (``params``: the
+    parameter set fitted, for a static curve against the valve pressure drop)."""
     import jax.numpy as jnp
     import numpy as np
 
-    from ..experiments import OUTPUT_OF, FrequencyDomain, StaticCurveExperiment, TimeDomain
-    from ..readers import read_frequency_response, read_static_curve, read_time_history
+    from ..experiments import OUTPUT_OF, FrequencyDomain, TimeDomain
+    from ..readers import read_frequency_response, read_time_history
 
     noise = check_noise(a.noise)
+    if a.kind != "static" and any(_nuisance_options(a)):
+        raise InputError(f"--tare QUANTITY=fit and --invert QUANTITY=auto are for --kind static, not {a.kind}")
     used = set()
     kw = {"units": pairs(a.unit, "unit", last=True), "columns": pairs(a.column, "column")}
     adjust = _adjustments(a)
@@ -231,24 +269,153 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
                     mode="sine" if a.kind == "sweep" else "linear", amplitude=d.amplitude, relative=d.relative,
                     name=f"{Path(path).name} [{d.label}]"))
         else:
-            x, colon, y = a.curve.partition(":")
-            if not colon:
-                raise InputError(f"--curve {a.curve!r}: write X:Y, e.g. current:flow")
-            if x != drive:
-                raise InputError(f"--curve {a.curve}: the curve's x must be the drive ({drive}); set --drive")
-            if y not in OUTPUT_OF or OUTPUT_OF[y] not in system.output_units:
-                raise InputError(f"--curve {a.curve}: the system has no output for {y!r}")
-            for c in read_static_curve(path, x=x, y=y, **kw):
-                c.x, c.y = adjust(x, c.x), adjust(y, c.y)
-                known &= y in noise
-                used.add(y)
-                sigma = noise[y][0] if y in noise else c.noise_estimate()
-                experiments.append(StaticCurveExperiment(system, drive, OUTPUT_OF[y], jnp.asarray(c.x), jnp.asarray(c.y),
-                                                         jnp.asarray(sigma), name=f"{Path(path).name} [{c.label}]"))
+            for e, q in static_experiments(a, path, noise, kw, (system, drive, const) if a.ports else None, params):
+                known &= q in noise
+                used.add(q)
+                experiments.append(e)
     unused = sorted(set(noise) - used)
     if unused:
         raise InputError(f"--noise {unused[0]}: no {unused[0]} in the data of --kind {a.kind} (measured: {', '.join(sorted(used)) or 'nothing'})")
     return experiments, known
+
+
+_FILE_KEYS = ("curve", "ports", "current", "tare", "polarity")
+_PRESSURE_AXES = ("load_pressure", "valve_pressure_drop")  # curves against pressure at a fixed current
+
+
+def file_setup(text: str) -> tuple[str, dict]:
+    """``"dp.csv@curve=valve_pressure_drop:flow,current=25mA"`` -> ``("dp.csv", {...})``: a
+    static file and its own set-up (:data:`_FILE_KEYS`); a name that is itself a file, or has
+    no ``@KEY=`` tail, is all path."""
+    path, at, tail = text.rpartition("@")
+    if not at or "=" not in tail or Path(text).exists():
+        return text, {}
+    out = {}
+    for item in tail.split(","):
+        k, eq, v = (w.strip() for w in item.partition("="))
+        if not eq or k not in _FILE_KEYS or not v:
+            raise InputError(f"{text}: write FILE@KEY=VALUE,KEY=VALUE with keys {', '.join(_FILE_KEYS)} "
+                             f"(e.g. {path}@curve=current:load_pressure), not {item!r}")
+        if k in out:
+            raise InputError(f"{text}: {k}= is given twice")
+        out[k] = v
+    if out.get("ports", "open") not in ("open", "loaded", "blocked"):
+        raise InputError(f"{text}: ports={out['ports']}: write open, loaded or blocked")
+    if out.get("polarity", "auto") not in ("auto", "as-read", "reversed"):
+        raise InputError(f"{text}: polarity={out['polarity']}: write as-read, reversed or auto")
+    return path, out
+
+
+def _constant(values, rtol: float = 0.05) -> bool:
+    """Whether a column holds one setting (its spread within ``rtol`` of its largest value)."""
+    import numpy as np
+
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return v.size > 0 and float(np.ptp(v)) <= rtol * float(np.max(np.abs(v)))
+
+
+def _detect_curve(table, path, drive) -> tuple[str, str]:
+    """The one static curve a file holds: the curves 'jaxsv inspect' lists, less those against
+    a column that holds one setting (the fixed current of a curve against pressure)."""
+    found = []
+    for use, (ok, _) in table.uses().items():
+        if ok and use.startswith("static curve "):
+            x, _, y = use[len("static curve "):].partition(" -> ")
+            col = table.by_quantity(x)
+            if x in (drive, *_PRESSURE_AXES) and not _constant(col.values):
+                found.append((x, y))
+    if len(found) != 1:
+        which = ", ".join(f"{x}:{y}" for x, y in found) or "none"
+        raise InputError(f"{path}: {'no static curve' if not found else 'several static curves'} found ({which}); "
+                         f"name it: {path}@curve=X:Y (see 'jaxsv inspect {path}')")
+    return found[0]
+
+
+def _fixed_drive(table, path, setup, drive, x, run) -> float:
+    """The fixed current [SI] of a curve against pressure: ``current=`` of the file's set-up, else
+    the run's own current column where it holds one setting."""
+    import numpy as np
+
+    from ..readers import read_static_curve
+
+    if "current" in setup:
+        value, unit = parse_value(setup["current"], f"{path}@current")
+        if unit not in ("A", ""):
+            raise InputError(f"{path}@current={setup['current']}: give a current, e.g. current=25mA")
+        return value
+    if table.by_quantity(drive) is not None:
+        col = {c.label: c.y for c in read_static_curve(table, x=x, y=drive)}[run]
+        if _constant(col):
+            return float(np.median(col))
+    raise InputError(f"{path}: a curve against {x.replace('_', ' ')} needs its fixed current: {path}@current=25mA "
+                     "(or a current column holding one setting)")
+
+
+def static_experiments(a, spec, noise, kw, given=None, params=None) -> list:
+    """``[(StaticCurveExperiment, y quantity)]`` of one static file ``FILE[@KEY=VALUE,...]``
+    (:func:`file_setup`), one per run: its curve, its ports (``given``: the ``(system, drive,
+    constant inputs)`` of the command's --ports, unless the file names its own), its fixed
+    current, tare and polarity."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxsv import load_params
+    from jaxsv.family import get_family
+
+    from ..experiments import OUTPUT_OF, StaticCurveExperiment
+    from ..readers import read_static_curve, read_table
+
+    path, setup = file_setup(str(spec))
+    fit_only = [k for k in ("tare", "polarity") if setup.get(k) in ("fit", "auto")] + sorted(set().union(*_nuisance_options(a)))
+    if fit_only and getattr(a, "command", "fit") != "fit":
+        raise InputError(f"{spec}: fitted tares and polarities are for 'jaxsv fit'")
+    table = read_table(path, **kw)
+    drive = "voltage" if getattr(a, "drive", "current") == "voltage" else "current"
+    curve = setup.get("curve") or a.curve
+    if curve:
+        x, colon, y = curve.partition(":")
+        if not colon:
+            raise InputError(f"--curve {curve!r}: write X:Y, e.g. current:flow")
+    else:
+        x, y = _detect_curve(table, path, drive)
+    ports = setup.get("ports") or a.ports or ("blocked" if x == drive and y in ("load_pressure", "leakage") else "open")
+    if given is None or "ports" in setup:
+        system, drive, _, const = build_system(argparse.Namespace(**{**vars(a), "ports": ports}), params)
+    else:
+        system, drive, const = given
+    where = f"{path}: curve {x}:{y}"
+    if x != drive and x not in _PRESSURE_AXES:
+        raise InputError(f"{where}: the curve's x must be the drive ({drive}; set --drive) or a pressure "
+                         f"({', '.join(_PRESSURE_AXES)}) at a fixed current")
+    if x in _PRESSURE_AXES and "load_pressure" not in system.input_names:
+        raise InputError(f"{where}: a curve against pressure needs the ports open to a load (ports=open or loaded), not {ports}")
+    if y not in OUTPUT_OF or OUTPUT_OF[y] not in system.output_units:
+        raise InputError(f"{where}: the system has no output for {y!r}")
+    fitted, auto = _nuisance_options(a)
+    tare_text = setup.get("tare")
+    fit_tare = tare_text == "fit" or (tare_text is None and y in fitted)
+    polarity = setup.get("polarity", "auto" if y in auto else "as-read")
+    adjust = _adjustments(a, invert=[y] if polarity == "reversed" else [],
+                          tare=[f"{y}={tare_text}"] if tare_text not in (None, "fit") else [])
+    params = params if params is not None else load_params(a.params)
+    out = []
+    name = Path(path).name
+    for c in read_static_curve(table, x=x, y=y, **kw):
+        xs, ys = adjust(x, c.x), adjust(y, c.y)
+        inputs, sweep = dict(const), drive
+        if x in _PRESSURE_AXES:
+            fixed = _fixed_drive(table, path, setup, drive, x, c.label)
+            if x == "valve_pressure_drop":  # Merritt sec. 5.2: P_v = P_s - P_r - |P_L|, P_L of the current's sign
+                ctx = get_family(params).power_supply(params)
+                xs = np.sign(fixed) * (float(ctx.Ps) - float(ctx.Pr) - xs)
+            inputs, sweep = {**{k: v for k, v in const.items() if k != "load_pressure"}, drive: fixed}, "load_pressure"
+        sigma = noise[y][0] if y in noise else c.noise_estimate()
+        out.append((StaticCurveExperiment(system, drive, OUTPUT_OF[y], jnp.asarray(xs), jnp.asarray(ys), jnp.asarray(sigma),
+                                          name=f"{name} [{c.label}]", sweep=sweep, inputs=inputs,
+                                          tare=f"tare of {y} in {name}" if fit_tare else None,
+                                          polarity=f"{y} in {name}" if polarity == "auto" else None), y))
+    return out
 
 
 def bench_error(e) -> InputError:
@@ -294,9 +461,11 @@ def run_fit(a) -> int:
     if a.kind == "step" and const:
         raise InputError("--kind step with --ports loaded is not supported: the load pressure must be a recorded column")
     try:
-        experiments, known = build_experiments(a, system, drive, const)
+        experiments, known = build_experiments(a, system, drive, const, params)
     except BenchDataError as e:
         raise bench_error(e) from None
+    if a.robust and any(getattr(e, "polarity", None) for e in experiments):
+        raise InputError("a polarity chosen by the fit (polarity=auto, --invert QUANTITY=auto) needs least squares: drop --robust")
     n_points = sum(e.size for e in experiments)
     say(f"fitting {', '.join(free)} to {len(experiments)} experiment(s), {n_points} residuals ({a.kind}); compiling the "
         "model and its derivatives takes 20-60 s before the first iteration")
@@ -316,7 +485,8 @@ def run_fit(a) -> int:
     report = res.report()
     paths[1].write_text(f"{command}\n\n{report}\n")
     res.save_json(paths[2], overwrite=a.overwrite)
-    plot_fit(res.params, experiments, paths[3], overwrite=a.overwrite, start=params,
+    plot_fit(res.params, list(res.experiments), paths[3], overwrite=a.overwrite, start=params,
+             residuals=(res.residuals, res.start_residuals) if a.robust is None else ({}, {}),  # robust: transformed
              title=f"jaxsv fit ({res.method}): chi2/dof = {res.chi2 / max(res.dof, 1):.3g}")
     print(report)
     print(f"wrote {', '.join(str(p) for p in paths)}")

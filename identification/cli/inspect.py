@@ -56,11 +56,12 @@ def run_inspect(a) -> int:
     print(f"{d['file']}: {d['delimiter']}-separated" + (", decimal commas" if d["decimal_comma"] else "")
           + f", header at row {d['header_row']}" + (f", units at row {d['units_row']}" if d["units_row"] else "")
           + f", {d['data_rows']} data rows")
-    print(f"  {'#':>3s} {'column':26s} {'quantity':16s} {'unit':10s} {'SI':8s} {'min (SI)':>14s} {'max (SI)':>14s}")
+    wq = max([16] + [len(c["quantity"] or "") for c in d["columns"]])  # valve_pressure_drop: 19
+    print(f"  {'#':>3s} {'column':26s} {'quantity':{wq}s} {'unit':10s} {'SI':8s} {'min (SI)':>14s} {'max (SI)':>14s}")
     for c in d["columns"]:
         lo = "-" if c["min"] is None else f"{c['min']:.6g}"
         hi = "-" if c["max"] is None else f"{c['max']:.6g}"
-        line = (f"  {c['column']:3d} {c['header'][:26]:26s} {c['quantity'] or '(not used)':16s} {c['unit'][:10]:10s} "
+        line = (f"  {c['column']:3d} {c['header'][:26]:26s} {c['quantity'] or '(not used)':{wq}s} {c['unit'][:10]:10s} "
                 f"{c['si_unit']:8s} {lo:>14s} {hi:>14s}")
         print(line + (f"  {c['note']}" if c["note"] else ""))
     segs = d["segments"]

@@ -60,14 +60,22 @@ def _plugin_modules():
     return [ep.load() for ep in sorted(entry_points(group=PLUGIN_GROUP), key=lambda e: e.name)]
 
 
-def _parser():
+def _light_module(argv):
+    """The module of a light command (one in its ``LIGHT``: its parser and its run import no
+    JAX) when ``argv`` names one, else ``None``."""
+    word = next((w for w in argv if not w.startswith("-")), None)
+    modules = [importlib.import_module(f"{__name__}.{name}") for name in COMMANDS] + _plugin_modules()
+    return next((m for m in modules if word in getattr(m, "LIGHT", ())), None)
+
+
+def _parser(only=None):
     from .. import __version__
 
     top = Parser(prog="jaxsv", description=_DESCRIPTION, epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     top.add_argument("--version", action="version", version=f"jaxsv {__version__}")
     sub = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     handlers = {}
-    modules = [importlib.import_module(f"{__name__}.{name}") for name in COMMANDS] + _plugin_modules()
+    modules = [only] if only else [importlib.import_module(f"{__name__}.{name}") for name in COMMANDS] + _plugin_modules()
     for module in modules:
         for command, run in module.add_parser(sub).items():
             handlers[command] = run
@@ -88,21 +96,18 @@ def _os_message(e: OSError) -> str:
 def main(argv=None) -> int:
     """Entry point of the ``jaxsv`` console script; returns the exit status."""
     os.environ.setdefault("JAX_ENABLE_X64", "1")
-    import jax
+    light = _light_module(sys.argv[1:] if argv is None else list(argv))
+    if light is None:  # a light command (inspect) starts without JAX: 0.3 s instead of 3
+        import jax
 
-    jax.config.update("jax_enable_x64", True)
-    compile_cache.enable()  # a second process loads what the first compiled
-    parser, handlers = _parser()
+        jax.config.update("jax_enable_x64", True)
+        compile_cache.enable()  # a second process loads what the first compiled
+    parser, handlers = _parser(light)
     a = parser.parse_args(argv)
     if a.command is None:
         parser.print_help()
         return EXIT_INPUT
-    from ..analysis.operating_point import OperatingPointError
-    from ..faults import FaultError
-    from ..parameters import ParameterError
-    from ..signals import SignalError
-    from ..simulate import SimulationError
-    from ..units import UnitError
+    failed, bad = _errors(light is not None)
 
     set_quiet(a.quiet)
     try:
@@ -112,9 +117,9 @@ def main(argv=None) -> int:
         print("jaxsv: interrupted" + (f"; removed the incomplete {', '.join(map(str, removed))}" if removed else ""),
               file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (SimulationError, OperatingPointError, Failed) as e:
+    except failed as e:
         status = _fail(e, EXIT_FAILED)
-    except (InputError, ParameterError, FaultError, SignalError, UnitError, ValueError, KeyError) as e:
+    except bad as e:
         status = _fail(e.args[0] if isinstance(e, KeyError) and e.args else e, EXIT_INPUT)
     except OSError as e:
         status = _fail(e if e.errno is None else _os_message(e), EXIT_INPUT)
@@ -123,6 +128,23 @@ def main(argv=None) -> int:
         raise
     finished() if status == 0 else remove_incomplete()  # a command keeping its outputs on failure calls finished()
     return status
+
+
+def _errors(light: bool) -> tuple[tuple, tuple]:
+    """The exceptions that mean a failed computation (exit 1) and bad input (exit 2); a light
+    command raises no JAX-side ones."""
+    from ..units import UnitError
+
+    if light:
+        return (Failed,), (InputError, UnitError, ValueError, KeyError)
+    from ..analysis.operating_point import OperatingPointError
+    from ..faults import FaultError
+    from ..parameters import ParameterError
+    from ..signals import SignalError
+    from ..simulate import SimulationError
+
+    return (SimulationError, OperatingPointError, Failed), (InputError, ParameterError, FaultError, SignalError, UnitError,
+                                                           ValueError, KeyError)
 
 
 def _fail(message, status: int) -> int:

@@ -8,10 +8,40 @@ fit's report can say so instead of calling the set a converged result.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["implausible"]
+__all__ = ["CONSTRAINTS", "Constraint", "implausible"]
+
+
+class Constraint(NamedTuple):
+    """``name <= factor * limit`` between two geometry parameters; ``why`` the physics,
+    ``text`` the report's line (formatted with ``value`` and ``bound``, both times ``scale``)."""
+
+    name: str
+    factor: float
+    limit: str
+    why: str
+    scale: float
+    text: str
+
+
+CONSTRAINTS = (
+    Constraint("ports.w", math.pi, "spool.d_spool", "a full-periphery port is at most the spool circumference wide "
+               "(Merritt sec. 5.2)", 1e3, "port width ports.w = {value:.3g} mm exceeds the spool circumference pi d_spool = "
+               "{bound:.3g} mm ({ratio:.3g}x)"),
+    *(c for side in ("1", "2") for c in (
+        Constraint(f"pilot.D0{side}", 1.0, f"pilot.DN{side}", "the upstream orifice and the nozzle's curtain split the supply "
+                   "pressure (seed 000 eq. 3-4); an orifice wider than the nozzle bore puts the pilot pressure near supply", 1e3,
+                   f"upstream orifice pilot.D0{side} = {{value:.3g}} mm is wider than the nozzle pilot.DN{side} = {{bound:.3g}} mm "
+                   "({ratio:.3g}x)"),
+        Constraint("pilot.xf0", 0.25, f"pilot.DN{side}", "a curtain area pi DN xf0 beyond the bore area pi DN^2 / 4: the bore, "
+                   "not the flapper, meters", 1e6, f"null gap pilot.xf0 = {{value:.3g}} um exceeds a quarter of the nozzle "
+                   f"diameter pilot.DN{side} / 4 = {{bound:.3g}} um: the flapper no longer throttles the nozzle"))),
+)
+"""The geometry constraints :func:`implausible` checks and a fit enforces
+(:func:`identification.free.free_parameters`)."""
 
 
 def _get(params, name):
@@ -27,23 +57,11 @@ def implausible(params) -> list[str]:
     """One line per implausible combination of geometry in ``params`` (empty: none found).
     Parameter sets without the parts a check reads are not checked for it."""
     out = []
-    w, d = _get(params, "ports.w"), _get(params, "spool.d_spool")
-    if w is not None and d is not None and np.any(w > math.pi * d):
-        # Merritt sec. 5.2: a full-periphery port is at most the spool circumference wide
-        out.append(f"port width ports.w = {float(np.max(w)) * 1e3:.3g} mm exceeds the spool circumference pi d_spool = "
-                   f"{math.pi * float(np.max(d)) * 1e3:.3g} mm ({float(np.max(w / (math.pi * d))):.3g}x)")
-    xf = _get(params, "pilot.xf0")
-    for side in ("1", "2"):
-        d0, dn = _get(params, f"pilot.D0{side}"), _get(params, f"pilot.DN{side}")
-        if d0 is not None and dn is not None and np.any(d0 > dn):
-            # the upstream orifice and the nozzle's curtain split the supply pressure (seed 000
-            # eq. 3-4); an orifice wider than the nozzle bore puts the pilot pressure near supply
-            out.append(f"upstream orifice pilot.D0{side} = {float(np.max(d0)) * 1e3:.3g} mm is wider than the nozzle "
-                       f"pilot.DN{side} = {float(np.max(dn)) * 1e3:.3g} mm ({float(np.max(d0 / dn)):.3g}x)")
-        if xf is not None and dn is not None and np.any(xf > dn / 4):
-            # curtain area pi DN xf0 beyond the bore area pi DN^2 / 4: the bore, not the flapper, meters
-            out.append(f"null gap pilot.xf0 = {float(np.max(xf)) * 1e6:.3g} um exceeds a quarter of the nozzle diameter "
-                       f"pilot.DN{side} / 4 = {float(np.max(dn)) * 1e6 / 4:.3g} um: the flapper no longer throttles the nozzle")
+    for c in CONSTRAINTS:
+        v, lim = _get(params, c.name), _get(params, c.limit)
+        if v is not None and lim is not None and np.any(v > c.factor * lim):
+            out.append(c.text.format(value=float(np.max(v)) * c.scale, bound=c.factor * float(np.max(lim)) * c.scale,
+                                     ratio=float(np.max(v / (c.factor * lim)))))
     nc = _get(params, "torque_motor.Nc")
     if nc is not None and np.any(nc < 20):
         out.append(f"coil turns torque_motor.Nc = {float(np.min(nc)):.3g}: torque-motor coils have hundreds to thousands of turns")
