@@ -50,8 +50,8 @@ static files, one set-up each (FILE@KEY=VALUE,KEY=VALUE; every key optional):
                    current column where it is constant]
   tare=VALUE|fit   a sensor offset of the file's Y, given (tare=0.2L/min) or fitted (an offset
                    in the report, with its interval; not in fitted.toml)
-  polarity=P       Y as read, reversed, or auto (the sign that fits better at the start, said
-                   in the report)
+  polarity=P       as-read, reversed, or auto (the sign of Y that fits better at the start, said
+                   in the report) [as-read]
   A valve pressure drop is P_s - P_r - |P_L|, the load pressure taking the current's sign.
   Options for all files: --curve, --ports, --tare QUANTITY=fit, --invert QUANTITY[=auto].
   Geometry that must fit together (a port no wider than the spool circumference, orifices
@@ -62,7 +62,7 @@ examples:
   jaxsv fit bench/step.csv --free feedback_spring.Kf,torque_motor.M0,armature.Ka --out fit-step
   jaxsv fit bench/sweeps.csv --kind bode --free feedback_spring.Kf,spool.d_spool --out fit-bode
   jaxsv fit bench/flow.csv --kind static --free ports.w,torque_motor.M0 --noise flow=0.05L/min
-  jaxsv fit flow.csv@tare=fit pressure.csv leakage.csv dp.csv@current=25mA --kind static \
+  jaxsv fit flow.csv@tare=fit pressure.csv leakage.csv dp.csv@current=25mA --kind static \\
       --free ports.w,ports.c_r --invert flow=auto --out fit-joint
 
 writes into --out: fitted.toml (the parameter set with the fitted values and their intervals
