@@ -500,9 +500,13 @@ def _model(params, experiments, faults, nuisance, baseline=None, offsets=None):
 
 
 def _nuisance_start(model, params):
-    """Nuisance (and baseline) coordinates of the nominal parameters (the start of every hypothesis)."""
-    z = [(float(np.asarray(P.get(params, n))) - float(c)) / float(s)
-         for n, c, s in zip(model.nuisance, np.asarray(model.centre), np.asarray(model.sigma))]
+    """Nuisance (and baseline) coordinates of the nominal parameters (the start of every
+    hypothesis): the inverse of :meth:`_Hypotheses.params_at`'s saturating map (a nominal value
+    beyond the search limits starts at the limit)."""
+    lo, hi = np.asarray(model.nuisance_lower), np.asarray(model.nuisance_upper)
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    v = np.array([float(np.asarray(P.get(params, n))) for n in model.nuisance])
+    z = list((mid + half * np.arctanh(np.clip((v - mid) / half, -1 + 1e-9, 1 - 1e-9)) - np.asarray(model.centre)) / np.asarray(model.sigma))
     return np.array(z + [0.0] * len(model.calibrated))
 
 

@@ -9,8 +9,16 @@ import pytest
 
 import jaxsv
 from identification import TimeDomain, fit_settings
-from identification.detectability import design_test, detectability, detectability_map
-from identification.diagnosis import _NO_WORSE_TOL, diagnose, estimate_fault
+from identification.detectability import _jacobian, _setup, design_test, detectability, detectability_map
+from identification.diagnosis import (
+    _NO_WORSE_TOL,
+    Nuisance,
+    _healthy_sensitivities,
+    _model,
+    _nuisance_start,
+    diagnose,
+    estimate_fault,
+)
 from jaxsv.analysis import operating_point
 from jaxsv.signals import Step
 
@@ -137,6 +145,23 @@ def test_a_fault_below_the_detectability_limit_is_not_guessed(moog31, valve, det
     assert d.best.name in alike | {"nozzle_clog_left"}
     e = d.get("nozzle_clog_left").estimates[0]
     assert e.ci95[0] <= big <= e.ci95[1], e.text()
+
+
+def test_the_diagnosis_reads_fault_sensitivities_from_its_own_compiled_program(moog31, base, det):
+    """The look-alike and separating-test analyses of a diagnosis take ``d r / d m_k`` from the
+    single-fault batch's program (the tangent-linear model, rows padded to the batch's 9):
+    they equal the detectability analysis' own forward-mode Jacobian (both programs compiled
+    already, by ``det`` and the diagnoses above)."""
+    _, sens_model, _ = _setup(moog31, [base], FAULTS + ["actuator_internal_leakage"], ENVELOPE)
+    J = np.asarray(_jacobian(sens_model, moog31))[:, :len(FAULTS)]
+    nuisance = Nuisance(ENVELOPE)
+    z_nuis = _nuisance_start(_model(moog31, [base], FAULTS, nuisance), moog31)
+    sensitivities = _healthy_sensitivities(moog31, FAULTS, nuisance, None, None, z_nuis, len(FAULTS) + 1)
+    Js = sensitivities([base], FAULTS)
+    assert Js.shape == (base.size, len(FAULTS) + len(ENVELOPE))
+    np.testing.assert_allclose(Js[:, :len(FAULTS)], J, rtol=1e-4, atol=1e-6 * np.abs(J).max())
+    two = sensitivities([base], ["nozzle_clog_right", "nozzle_clog_left"])  # a subset, in its own order
+    np.testing.assert_allclose(two[:, :2], Js[:, [1, 0]], rtol=1e-12)
 
 
 def test_fmea_priors_make_a_posterior(moog31, valve):
