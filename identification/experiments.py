@@ -288,7 +288,7 @@ class StaticCurveExperiment(eqx.Module):
         from jaxsv.linalg import solve
 
         frozen = jax.lax.stop_gradient(params)
-        guess = steady_states(self.system, frozen, self.nodes)
+        guess = steady_states(self.system, frozen, jax.lax.stop_gradient(self.nodes))  # nodes may carry tangents (sweeps)
         scale = jax.lax.stop_gradient(self.system.state_scales(params))
         held = jnp.asarray([n in self.system.free_integrators for n in self.system.state_names])
 

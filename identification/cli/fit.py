@@ -26,7 +26,7 @@ from jaxsv.cli.common import (
 
 from .inspect import pairs
 
-KINDS = ("step", "sweep", "bode", "static")
+KINDS = ("step", "sweep", "bode", "static", "quasi-static")
 EXIT_UNTRUSTWORTHY = 3  # converged, files written, but a bound, correlation, chi2 or geometry says the result is nonsense
 OUT_FILES = ("fitted.toml", "report.txt", "report.json", "fit.png")
 
@@ -39,12 +39,17 @@ kinds:
           nonlinear model's stepped-sine response at each sweep's amplitude (seed 001's test)
   bode    frequency responses compared with the model linearised at the operating point
   static  a static curve (--curve, default current:flow): steady states of the model
+  quasi-static
+          a slow current sweep in time order (time, current, flow or pressure columns; cycles
+          as recorded): steady states through the spool friction's play, so the hysteresis
+          loop is fitted (free spool.F_coulomb), read through a sensor lag (--sensor-lag)
 
 examples:
   jaxsv example-data bench
   jaxsv fit bench/step.csv --free feedback_spring.Kf,torque_motor.M0,armature.Ka --out fit-step
   jaxsv fit bench/sweeps.csv --kind bode --free feedback_spring.Kf,spool.d_spool --out fit-bode
   jaxsv fit bench/flow.csv --kind static --free ports.w,torque_motor.M0 --noise flow=0.05L/min
+  jaxsv fit sweep.csv --kind quasi-static --free ports.w,spool.F_coulomb --sensor-lag flow=1s --noise flow=0.05L/min
 
 writes into --out: fitted.toml (the parameter set with the fitted values and their intervals
 as sources; reload it with --params), report.txt, report.json and fit.png (fitted vs measured).
@@ -70,6 +75,9 @@ def add_parser(sub) -> dict:
     add_system_options(f)
     f.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI", help="bounds of a free parameter in SI (repeatable)")
     add_data_options(f)
+    f.add_argument("--sensor-lag", default=None, metavar="QUANTITY[=START]",
+                   help="quasi-static: the measured quantity (flow, pressure, leakage ...) is read through a first-order "
+                        "sensor lag, fitted as a nuisance parameter from START [0.5s]: --sensor-lag flow=1s")
     f.add_argument("--method", choices=["lm", "tr", "gn", "adam", "lbfgs"], default="lm",
                    help="optimiser: Levenberg-Marquardt (lm), as a trust region (tr), Gauss-Newton (gn), adam, lbfgs [lm]")
     f.add_argument("--starts", type=nonnegative_int, default=0, metavar="N", help="extra random starts within the bounds, vmapped [0]")
@@ -230,6 +238,19 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
                     {drive: jnp.asarray(0.0), **{k: jnp.asarray(v) for k, v in const.items()}},
                     mode="sine" if a.kind == "sweep" else "linear", amplitude=d.amplitude, relative=d.relative,
                     name=f"{Path(path).name} [{d.label}]"))
+        elif a.kind == "quasi-static":
+            from ..sweeps import sweep_experiments
+
+            lag, _, start = (a.sensor_lag or "").partition("=")
+            histories = read_time_history(path, **kw)
+            for h in histories:
+                h.signals = {q: adjust(q, v) for q, v in h.signals.items()}
+            found = sweep_experiments(histories, system, drive, noise={q: v for q, (v, _) in noise.items()}, lag=lag or None,
+                                      tau=parse_value(start, "--sensor-lag")[0] if start else 0.5, source=path)
+            quantity_of = {v: k for k, v in OUTPUT_OF.items()}
+            known &= all(quantity_of[e.output] in noise for e in found)
+            used |= {quantity_of[e.output] for e in found}
+            experiments += found
         else:
             x, colon, y = a.curve.partition(":")
             if not colon:
@@ -297,6 +318,10 @@ def run_fit(a) -> int:
         experiments, known = build_experiments(a, system, drive, const)
     except BenchDataError as e:
         raise bench_error(e) from None
+    if a.kind == "quasi-static":
+        from ..sweeps import prepare_fit
+
+        params, free, bounds = prepare_fit(params, free, bounds, experiments)
     n_points = sum(e.size for e in experiments)
     say(f"fitting {', '.join(free)} to {len(experiments)} experiment(s), {n_points} residuals ({a.kind}); compiling the "
         "model and its derivatives takes 20-60 s before the first iteration")
@@ -305,6 +330,10 @@ def run_fit(a) -> int:
                   max_iterations=a.max_iterations, noise_known=known and a.robust is None, progress=not a.quiet)
     except FitError as e:
         raise Failed(str(e)) from None
+    if a.kind == "quasi-static":
+        from ..sweeps import finish_fit
+
+        res, experiments = finish_fit(res, experiments)
     from jaxsv.params import read_param_file
 
     a.out.mkdir(parents=True, exist_ok=True)
