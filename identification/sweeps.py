@@ -21,18 +21,19 @@ effects, each from physics:
   is reported with its interval and not written into the fitted parameter file.
 
 Why not simulate the recorded current (measured on moog31, a +-8 mA triangle of 20 s period,
-two cycles, rtol 1e-8, on this 2-core machine): the frictionless valve takes Tsit5 928,567
-steps and 50 s (the pilot chambers' microsecond dynamics bound an explicit step); Kvaerno5
-takes 10,056 steps with 2 N of friction, but 67,615 steps and 17 s with the friction smoothing
-``spool.v_friction`` at 3 um/s, and a fit needs that per iteration for the primal and every
-free parameter's sensitivity: 10-20 minutes a fit. And at a bench's sweep rate the spool moves
-at 10-100 um/s, near the default ``v_friction`` of 100 um/s, where the smooth Coulomb friction
-is half viscous: that simulation showed 0.12 mA of the 0.26 mA hysteresis width it shows at 3
-um/s. The quasi-static form costs one steady state per sample (the continuation of
-:class:`identification.experiments.StaticCurveExperiment`), a few seconds per iteration, and it
-is the sliding limit the bench sees. It leaves out the valve's own dynamics (milliseconds,
-against sweeps of seconds) and magnetic hysteresis of the torque motor (which a fit of this
-model reads as friction).
+two cycles, rtol 1e-8, on this 2-core machine shared with other jobs): the frictionless valve
+takes Tsit5 928,567 steps and 50 s (the pilot chambers' microsecond dynamics bound an explicit
+step); Kvaerno5 takes 10,056 steps with 2 N of friction, and 67,615 steps and 17 s with the
+friction smoothing ``spool.v_friction`` at 3 um/s. A fit needs that per iteration for the
+primal and for every free parameter's sensitivity: an estimated 10-20 minutes a fit. And at a
+bench's sweep rate the spool moves at 10-100 um/s, near the default ``v_friction`` of 100 um/s,
+where the smooth Coulomb friction is half viscous: that simulation showed 0.12 mA of the
+0.26 mA hysteresis width it shows at 3 um/s. The quasi-static form is the sliding limit the
+bench sees, and it is cheap: 0.15 s per evaluation of a 401-sample sweep once compiled (the
+compilation takes one to two minutes here). Its friction offset agrees with a simulated
+sliding spool (2 N on moog31: 0.1303 against 0.1302 mA, ``tests/test_fit_quasi_static.py``). It
+leaves out the valve's own dynamics (milliseconds, against sweeps of seconds) and the torque
+motor's magnetic hysteresis (which a fit of this model reads as friction).
 """
 
 from __future__ import annotations
@@ -71,6 +72,7 @@ def play(current, half_width):
     return jnp.concatenate([current[:1], out])
 
 
+@eqx.filter_jit  # one compiled version serves the fit's start, its report and the tests
 def friction_offset(system, params, drive, *, friction="spool.F_coulomb", velocity="v_v", position="x_v"):
     """Current offset [A] per newton of spool friction at the null steady state:
     ``|dx_v/dF / dx_v/di|``, with ``dx/dF = -J^-1 df/dF`` and ``dx/di = -J^-1 df/di`` (implicit
@@ -140,6 +142,7 @@ class SweepExperiment(StaticCurveExperiment):
         """The sensor's time constant [s]: the parameter set's ``sensor_lag.tau``, else ``tau``."""
         return getattr(params, LAG_SECTION).tau if hasattr(params, LAG_SECTION) else self.tau
 
+    @eqx.filter_jit
     def predict(self, params):
         """The model's reading at ``times`` [SI]; NaN from the first sample whose steady state
         did not converge to a physical one (the lag carries it on)."""
@@ -222,6 +225,9 @@ def sweep_experiments(histories, system, drive, *, noise=None, lag=None, tau=0.5
     through the sensor lag (start ``tau`` [s])."""
     from .readers import BenchDataError
 
+    if system.input_units[drive] != "A":
+        raise BenchDataError(f"a quasi-static sweep is driven by its current column: the drive {drive!r} is in "
+                             f"{system.input_units[drive]} (use the bench's current drive)")
     noise = dict(noise or {})
     out, lagged_any = [], False
     for h in histories:
@@ -257,8 +263,8 @@ def prepare_fit(params, free, bounds, experiments):
     friction = experiments[0].friction
     if friction in free and float(P.get(params, friction)) == 0.0:
         e = experiments[0]
-        k = float(eqx.filter_jit(friction_offset)(e.system, valve_part(params), e.drive, friction=friction,
-                                                  velocity=e.velocity, position=e.position))
+        k = float(friction_offset(e.system, valve_part(params), e.drive, friction=friction, velocity=e.velocity,
+                                   position=e.position))
         width = max(apparent_half_width(e.x, e.y) for e in experiments)
         start = max(width / k, 1e-3) if k > 0 else 1.0
         params = P.replace(params, friction, start)
@@ -293,9 +299,9 @@ class SweepFitResult(FitResult):
 
 
 def finish_fit(res, experiments):
-    """``(result, experiments)`` after :func:`identification.fit.fit` of sweeps: the result
-    (:class:`SweepFitResult`) on the valve's own parameters, so the fitted file holds no bench
-    sensor, and the experiments with the fitted lag fixed (for plots)."""
+    """``(result, experiments, start)`` after :func:`identification.fit.fit` of sweeps: the
+    result (:class:`SweepFitResult`) on the valve's own parameters, so the fitted file holds no
+    bench sensor, the experiments with the fitted lag fixed and the valve's start (for plots)."""
     names = list(res.free.names)
     tau = None
     if f"{LAG_SECTION}.tau" in names:
@@ -304,8 +310,8 @@ def finish_fit(res, experiments):
     fitted = res.params
     widths = {}
     for e in experiments:
-        per_newton = float(eqx.filter_jit(friction_offset)(e.system, valve_part(fitted), e.drive, friction=e.friction,
-                                                           velocity=e.velocity, position=e.position))
+        per_newton = float(friction_offset(e.system, valve_part(fitted), e.drive, friction=e.friction,
+                                            velocity=e.velocity, position=e.position))
         widths[e.name] = (per_newton * float(P.get(valve_part(fitted), e.friction)), per_newton)
     friction = experiments[0].friction
     ci = tuple(float(v) for v in res.ci95[names.index(friction)]) if friction in names else None
@@ -313,4 +319,4 @@ def finish_fit(res, experiments):
     base = {f.name: getattr(res, f.name) for f in dataclasses.fields(FitResult)}
     out = SweepFitResult(**{**base, "params": valve_part(fitted), "start": valve_part(res.start)}, tau=tau, half_widths=widths,
                          friction_ci=ci)
-    return out, [e.with_lag(lag) for e in experiments]
+    return out, [e.with_lag(lag) for e in experiments], out.start

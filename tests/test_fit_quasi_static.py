@@ -13,9 +13,10 @@ import scipy.signal
 
 import jaxsv
 from identification.readers import write_bench_csv
-from identification.sweeps import SweepExperiment, friction_offset, play
+from identification.sweeps import friction_offset, play
 from jaxsv import cli, family
 from jaxsv import parameters as P
+from jaxsv.analysis.static_curves import steady_states
 from jaxsv.components.sensors import first_order_lag
 
 pytestmark = pytest.mark.slow  # two fits and a friction simulation: compile-heavy
@@ -53,32 +54,40 @@ def test_play_follows_a_triangle_a_half_width_behind_and_waits_out_a_reversal():
     np.testing.assert_allclose(out[stuck], 1e-3 - h, atol=1e-15)
 
 
-def test_friction_offset_is_the_hysteresis_of_a_simulated_sweep(moog31):
-    """The play's width ``2 h = 2 F_c |dx_v/dF / dx_v/di|`` against the ARP 490 hysteresis of a
-    simulated slow cycle (jaxsv.simulate with the spool's smooth friction, its smoothing velocity
-    far below the spool's; measured 0.2606 against 0.2633 mA for this case with a 2 s cycle)."""
-    from jaxsv.analysis.quasi_static import hysteresis, quasi_static_sweep
+def test_friction_offset_is_what_a_simulated_sliding_spool_lags(moog31):
+    """The play's half-width ``h = F_c |dx_v/dF / dx_v/di|`` against jaxsv.simulate: on a current
+    ramp from the null the spool with 2 N of friction (its smoothing velocity 300 times below
+    the spool's) runs behind the frictionless one by ``h`` of current (measured: 0.1302 against
+    0.1303 mA)."""
+    from jaxsv.analysis import operating_point
+    from jaxsv.signals import Ramp
+    from jaxsv.simulate import SolverSettings, simulate
 
     noload = family.get_family(moog31).bench_systems()[0]
     p = P.replace(P.replace(moog31, "spool.F_coulomb", 2.0), "spool.v_friction", 2e-6)
-    k = float(jax.jit(lambda q: friction_offset(noload, q, "current"))(p))
-    sweep = quasi_static_sweep(noload, p, amplitude=2e-3, period=1.0, samples=801, output="x_v")
-    width = float(hysteresis(sweep, 2e-3, "x_v")) * 2e-3
-    assert 2 * k * 2.0 == pytest.approx(width, rel=0.05)
+    h = 2.0 * float(friction_offset(noload, p, "current"))
+    rate, t = 20e-3, jnp.linspace(0.0, 0.1, 11)  # A/s: the spool slides at 0.6 mm/s
+    x0 = operating_point(noload, p, 0.0).x
+    x_v = {F: np.asarray(simulate(noload, P.replace(p, "spool.F_coulomb", F), {"current": Ramp(rate, 0.0, 1.0)}, t, x0=x0,
+                                  settings=SolverSettings(solver="kvaerno5", max_steps=100_000))["x_v"]) for F in (0.0, 2.0)}
+    per_ampere = (x_v[0.0][-1] - x_v[0.0][-2]) / (rate * float(t[1]))
+    behind = (x_v[0.0][2:] - x_v[2.0][2:]) / per_ampere
+    np.testing.assert_allclose(behind, h, rtol=0.01)
 
 
 @pytest.fixture(scope="module")
 def made_sweep(tmp_path_factory):
     """A blocked-port sweep as a bench records it: two +-2 mA triangles of 20 s, load pressure
     (1 bar noise, 2 bar steps) and total leakage through a flow meter of 1.5 s lag (0.005 L/min
-    noise, 0.01 L/min steps), from the quasi-static model at the truth, the lag by scipy."""
+    noise, 0.01 L/min steps): steady states through the friction play at the truth, the lag by scipy."""
     p = jaxsv.load_params("moog31")
     for name, value in TRUTH.items():
         p = P.replace(p, name, value)
     blocked = family.get_family(p).bench_systems()[1]
     t = np.linspace(0.0, 40.0, 401)
     i = 2e-3 * (2 / np.pi) * np.arcsin(np.sin(2 * np.pi * t / 20.0))
-    model = {q: jax.jit(SweepExperiment(blocked, "current", q, t, i, np.zeros_like(i), 1.0).predict)(p) for q in ("P_L", "Q_supply")}
+    h = float(friction_offset(blocked, p, "current")) * TRUTH["spool.F_coulomb"]
+    model = steady_states(blocked, p, play(jnp.asarray(i), h))  # the steady states through the friction play
     leak = scipy.signal.lsim(([[-1 / TAU]], [[1 / TAU]], [[1.0]], [[0.0]]), np.asarray(model["Q_supply"]) * 6e4, t,
                              X0=[float(model["Q_supply"][0]) * 6e4], interp=True)[1]
     rng = np.random.default_rng(15)

@@ -26,7 +26,7 @@ from jaxsv.cli.common import (
 
 from .inspect import pairs
 
-KINDS = ("step", "sweep", "bode", "static", "quasi-static")
+KINDS = ("step", "sweep", "bode", "static")
 EXIT_UNTRUSTWORTHY = 3  # converged, files written, but a bound, correlation, chi2 or geometry says the result is nonsense
 OUT_FILES = ("fitted.toml", "report.txt", "report.json", "fit.png")
 
@@ -70,7 +70,7 @@ def add_parser(sub) -> dict:
     f.add_argument("data", nargs="+", help="bench file(s) of the same kind; all are fitted at once with shared parameters")
     f.add_argument("--free", required=True, metavar="NAME,NAME",
                    help="parameters to fit, comma separated (see 'jaxsv params'), e.g. feedback_spring.Kf,torque_motor.M0")
-    f.add_argument("--kind", choices=KINDS, default="step", help="what the files hold [step]")
+    f.add_argument("--kind", choices=(*KINDS, "quasi-static"), default="step", help="what the files hold [step]")
     add_params_and_faults(f)
     add_system_options(f)
     f.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI", help="bounds of a free parameter in SI (repeatable)")
@@ -209,6 +209,8 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
 
     noise = check_noise(a.noise)
     used = set()
+    if getattr(a, "sensor_lag", None) and a.kind != "quasi-static":
+        raise InputError(f"--sensor-lag: only with --kind quasi-static (not {a.kind})")
     kw = {"units": pairs(a.unit, "unit", last=True), "columns": pairs(a.column, "column")}
     adjust = _adjustments(a)
     experiments, known = [], True
@@ -242,11 +244,14 @@ def build_experiments(a, system, drive, const) -> tuple[list, bool]:
             from ..sweeps import sweep_experiments
 
             lag, _, start = (a.sensor_lag or "").partition("=")
+            tau, unit = parse_value(start, "--sensor-lag") if start else (0.5, "s")
+            if unit not in ("s", "") or not tau > 0:
+                raise InputError(f"--sensor-lag {a.sensor_lag}: the start is a time constant > 0, e.g. {lag}=1s")
             histories = read_time_history(path, **kw)
             for h in histories:
                 h.signals = {q: adjust(q, v) for q, v in h.signals.items()}
-            found = sweep_experiments(histories, system, drive, noise={q: v for q, (v, _) in noise.items()}, lag=lag or None,
-                                      tau=parse_value(start, "--sensor-lag")[0] if start else 0.5, source=path)
+            found = sweep_experiments(histories, system, drive, noise={q: v for q, (v, _) in noise.items()}, lag=lag or None, tau=tau,
+                                      source=path)
             quantity_of = {v: k for k, v in OUTPUT_OF.items()}
             known &= all(quantity_of[e.output] in noise for e in found)
             used |= {quantity_of[e.output] for e in found}
@@ -333,7 +338,7 @@ def run_fit(a) -> int:
     if a.kind == "quasi-static":
         from ..sweeps import finish_fit
 
-        res, experiments = finish_fit(res, experiments)
+        res, experiments, params = finish_fit(res, experiments)
     from jaxsv.params import read_param_file
 
     a.out.mkdir(parents=True, exist_ok=True)
