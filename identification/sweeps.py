@@ -252,7 +252,8 @@ def prepare_fit(params, free, bounds, experiments):
     """``(params, free, bounds)`` for :func:`identification.fit.fit` of sweeps: with a lagged
     experiment, the parameter set with the sensor section (starting at its ``tau``) and
     ``sensor_lag.tau`` free; a free friction starting at 0 starts instead at the loop width
-    read off the data (:func:`apparent_half_width` over :func:`friction_offset`), and without
+    read off the data (:func:`apparent_half_width` of the unlagged experiments, if any, over
+    :func:`friction_offset`), and without
     given bounds is searched over 1e-3 to 1e3 times that start (a logistic search from a bound
     of 0 would start with no gradient)."""
     free, bounds = list(free), dict(bounds)
@@ -265,7 +266,8 @@ def prepare_fit(params, free, bounds, experiments):
         e = experiments[0]
         k = float(friction_offset(e.system, valve_part(params), e.drive, friction=friction, velocity=e.velocity,
                                    position=e.position))
-        width = max(apparent_half_width(e.x, e.y) for e in experiments)
+        unlagged = [e for e in experiments if not e.lagged] or experiments  # a lag widens the loop too
+        width = max(apparent_half_width(e.x, e.y) for e in unlagged)
         start = max(width / k, 1e-3) if k > 0 else 1.0
         params = P.replace(params, friction, start)
         bounds.setdefault(friction, (start * 1e-3, start * 1e3))
@@ -285,7 +287,11 @@ class SweepFitResult(FitResult):
 
     def report(self) -> str:
         lines = [super().report(), ""]
-        for name, (h, per_newton) in self.half_widths.items():
+        shared = {}  # experiments of one bench set-up share their play: one line for them
+        for name, width in self.half_widths.items():
+            shared.setdefault(width, []).append(name)
+        for (h, per_newton), names in shared.items():
+            name = ", ".join(names)
             ci = ""
             if self.friction_ci is not None:
                 ci = f" (95 % [{2e3 * per_newton * self.friction_ci[0]:.4g}, {2e3 * per_newton * self.friction_ci[1]:.4g}])"
@@ -296,6 +302,14 @@ class SweepFitResult(FitResult):
             lines.append(f"sensor lag (the bench instrument's, not saved in the parameter file): tau = {t:.4g} s, "
                          f"95 % [{lo:.4g}, {hi:.4g}] s")
         return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """:meth:`FitResult.to_dict` with the play's half-width per experiment and the sensor lag (SI)."""
+        d = super().to_dict()
+        d["friction_play"] = {n: {"half_width": h, "per_newton": k, "unit": "A"} for n, (h, k) in self.half_widths.items()}
+        if self.tau is not None:
+            d["sensor_lag"] = {"tau": self.tau[0], "ci95": list(self.tau[1:]), "unit": "s"}
+        return d
 
 
 def finish_fit(res, experiments):

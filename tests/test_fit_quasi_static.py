@@ -121,6 +121,9 @@ def test_quasi_static_fit_recovers_friction_lag_and_gain(quasi_static_fit, capsy
         d = report["parameters"][name]
         assert d["ci95"][0] <= true <= d["ci95"][1], (name, true, d)
     assert 0.7 < report["chi2"] / report["dof"] < 1.3
+    assert report["sensor_lag"]["tau"] == pytest.approx(report["parameters"]["sensor_lag.tau"]["estimate"])
+    play_ = next(iter(report["friction_play"].values()))
+    assert play_["half_width"] == pytest.approx(play_["per_newton"] * report["parameters"]["spool.F_coulomb"]["estimate"])
     assert "hysteresis width (friction play)" in text and "mA per N of spool friction" in text
     assert "sensor lag (the bench instrument's, not saved in the parameter file): tau = 1.5" in text
     fitted_text = (out / "fitted.toml").read_text()
@@ -142,3 +145,15 @@ def test_a_steady_state_fit_of_the_same_file_loses_the_pressure_gain(made_sweep,
     assert m0["ci95"][1] < 0.8 * TRUTH["torque_motor.M0"]
     swept = json.loads((quasi_static_fit[1] / "report.json").read_text())["parameters"]["torque_motor.M0"]
     assert abs(swept["estimate"] / TRUTH["torque_motor.M0"] - 1) < 0.01
+
+
+def test_sensor_lag_refusals_name_the_option(made_sweep, tmp_path, capsys):
+    common = ("--ports", "blocked", "--free", "spool.F_coulomb", "--quiet")
+    assert run("fit", made_sweep, "--kind", "quasi-static", *common, "--sensor-lag", "flow", "--out", tmp_path / "a") == 2
+    assert "--sensor-lag flow: no flow column" in capsys.readouterr().err
+    assert run("fit", made_sweep, "--kind", "quasi-static", *common, "--sensor-lag", "leakage=2bar", "--out", tmp_path / "b") == 2
+    assert "the start is a time constant" in capsys.readouterr().err
+    assert run("fit", made_sweep, "--kind", "static", *common, "--curve", "current:load_pressure", "--sensor-lag", "leakage",
+               "--out", tmp_path / "c") == 2
+    assert "--sensor-lag: only with --kind quasi-static" in capsys.readouterr().err
+    assert not any((tmp_path / d).exists() for d in "abc")
