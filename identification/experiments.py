@@ -304,12 +304,13 @@ class StaticCurveExperiment(eqx.Module):
         from jaxsv.linalg import solve
 
         frozen = jax.lax.stop_gradient(params)
+        nodes = jax.lax.stop_gradient(self.nodes)  # nodes may carry tangents (sweeps)
         if self.sweep == self.drive:
-            guess = steady_states(self.system, frozen, self.nodes, inputs=self.inputs or None)
+            guess = steady_states(self.system, frozen, nodes, inputs=self.inputs or None)
         else:  # a curve against another input at a fixed drive: continuation from the null to each point
             fixed = {k: v for k, v in self.inputs.items() if k != self.drive}
-            guess = steady_states(self.system, frozen, jnp.full_like(self.nodes, self.inputs[self.drive]),
-                                  inputs={**fixed, self.sweep: self.nodes})
+            guess = steady_states(self.system, frozen, jnp.full_like(nodes, self.inputs[self.drive]),
+                                  inputs={**fixed, self.sweep: nodes})
         scale = jax.lax.stop_gradient(self.system.state_scales(params))
         held = jnp.asarray([n in self.system.free_integrators for n in self.system.state_names])
 

@@ -42,6 +42,10 @@ kinds:
   static  static curves: steady states of the model. Several files are fitted jointly, each its
           own curve: against the drive (current -> flow, load_pressure, leakage) or against
           pressure at a fixed current (load_pressure or valve_pressure_drop -> flow)
+  quasi-static
+          a slow current sweep in time order (time, current, flow or pressure columns; cycles
+          as recorded): steady states through the spool friction's play, so the hysteresis
+          loop is fitted (free spool.F_coulomb), read through a sensor lag (--sensor-lag)
 
 static files, one set-up each (FILE@KEY=VALUE,KEY=VALUE; every key optional):
   curve=X:Y        the curve [the one curve 'jaxsv inspect' lists for the file; else --curve]
@@ -65,6 +69,7 @@ examples:
   jaxsv fit bench/flow.csv --kind static --free ports.w,torque_motor.M0 --noise flow=0.05L/min
   jaxsv fit flow.csv@tare=fit pressure.csv leakage.csv dp.csv@current=25mA --kind static \\
       --free ports.w,ports.c_r --invert flow=auto --out fit-joint
+  jaxsv fit sweep.csv --kind quasi-static --free ports.w,spool.F_coulomb --sensor-lag flow=1s --noise flow=0.05L/min
 
 writes into --out: fitted.toml (the parameter set with the fitted values and their intervals
 as sources; reload it with --params), report.txt, report.json and fit.png (fitted vs measured).
@@ -87,11 +92,14 @@ def add_parser(sub) -> dict:
                         "(static: a set-up per file, see below)")
     f.add_argument("--free", required=True, metavar="NAME,NAME",
                    help="parameters to fit, comma separated (see 'jaxsv params'), e.g. feedback_spring.Kf,torque_motor.M0")
-    f.add_argument("--kind", choices=KINDS, default="step", help="what the files hold [step]")
+    f.add_argument("--kind", choices=(*KINDS, "quasi-static"), default="step", help="what the files hold [step]")
     add_params_and_faults(f)
     add_system_options(f)
     f.add_argument("--bound", action="append", default=[], metavar="NAME=LO:HI", help="bounds of a free parameter in SI (repeatable)")
     add_data_options(f)
+    f.add_argument("--sensor-lag", default=None, metavar="QUANTITY[=START]",
+                   help="quasi-static: the measured quantity (flow, pressure, leakage ...) is read through a first-order "
+                        "sensor lag, fitted as a nuisance parameter from START [0.5s]: --sensor-lag flow=1s")
     f.add_argument("--method", choices=["lm", "tr", "gn", "adam", "lbfgs"], default="lm",
                    help="optimiser: Levenberg-Marquardt (lm), as a trust region (tr), Gauss-Newton (gn), adam, lbfgs [lm]")
     f.add_argument("--starts", type=nonnegative_int, default=0, metavar="N", help="extra random starts within the bounds, vmapped [0]")
@@ -222,6 +230,8 @@ def build_experiments(a, system, drive, const, params=None) -> tuple[list, bool]
     if a.kind != "static" and any(_nuisance_options(a)):
         raise InputError(f"--tare QUANTITY=fit and --invert QUANTITY=auto are for --kind static, not {a.kind}")
     used = set()
+    if getattr(a, "sensor_lag", None) and a.kind != "quasi-static":
+        raise InputError(f"--sensor-lag: only with --kind quasi-static (not {a.kind})")
     kw = {"units": pairs(a.unit, "unit", last=True), "columns": pairs(a.column, "column")}
     adjust = _adjustments(a)
     experiments, known = [], True
@@ -251,6 +261,22 @@ def build_experiments(a, system, drive, const, params=None) -> tuple[list, bool]
                     {drive: jnp.asarray(0.0), **{k: jnp.asarray(v) for k, v in const.items()}},
                     mode="sine" if a.kind == "sweep" else "linear", amplitude=d.amplitude, relative=d.relative,
                     name=f"{Path(path).name} [{d.label}]"))
+        elif a.kind == "quasi-static":
+            from ..sweeps import sweep_experiments
+
+            lag, _, start = (a.sensor_lag or "").partition("=")
+            tau, unit = parse_value(start, "--sensor-lag") if start else (0.5, "s")
+            if unit not in ("s", "") or not tau > 0:
+                raise InputError(f"--sensor-lag {a.sensor_lag}: the start is a time constant > 0, e.g. {lag}=1s")
+            histories = read_time_history(path, **kw)
+            for h in histories:
+                h.signals = {q: adjust(q, v) for q, v in h.signals.items()}
+            found = sweep_experiments(histories, system, drive, noise={q: v for q, (v, _) in noise.items()}, lag=lag or None, tau=tau,
+                                      source=path)
+            quantity_of = {v: k for k, v in OUTPUT_OF.items()}
+            known &= all(quantity_of[e.output] in noise for e in found)
+            used |= {quantity_of[e.output] for e in found}
+            experiments += found
         else:
             for e, q in static_experiments(a, path, noise, kw, (system, drive, const) if a.ports else None, params):
                 known &= q in noise
@@ -449,6 +475,10 @@ def run_fit(a) -> int:
         raise bench_error(e) from None
     if a.robust and any(getattr(e, "polarity", None) for e in experiments):
         raise InputError("a polarity chosen by the fit (polarity=auto, --invert QUANTITY=auto) needs least squares: drop --robust")
+    if a.kind == "quasi-static":
+        from ..sweeps import prepare_fit
+
+        params, free, bounds = prepare_fit(params, free, bounds, experiments)
     n_points = sum(e.size for e in experiments)
     say(f"fitting {', '.join(free)} to {len(experiments)} experiment(s), {n_points} residuals ({a.kind}); compiling the "
         "model and its derivatives takes 20-60 s before the first iteration")
@@ -457,6 +487,10 @@ def run_fit(a) -> int:
                   max_iterations=a.max_iterations, noise_known=known and a.robust is None, progress=not a.quiet)
     except FitError as e:
         raise Failed(str(e)) from None
+    if a.kind == "quasi-static":
+        from ..sweeps import finish_fit
+
+        res, experiments, params = finish_fit(res, experiments)
     from jaxsv.params import read_param_file
 
     a.out.mkdir(parents=True, exist_ok=True)
