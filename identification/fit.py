@@ -134,8 +134,8 @@ def _value_and_jacobian(obj, z, *a):
 
 
 @eqx.filter_jit
-def _evaluate(obj, z, aux, rows):
-    return _by_row(functools.partial(_value_and_jacobian, obj), z, aux, rows)
+def _evaluate(obj, z, aux, rows, jacobian: bool):
+    return _by_row(functools.partial(_value_and_jacobian, obj) if jacobian else obj, z, aux, rows)
 
 
 def _rows(z, rows):
@@ -143,10 +143,15 @@ def _rows(z, rows):
     return jnp.ones(z.shape[0], bool) if rows is None else jnp.asarray(rows)
 
 
+def _residuals(obj, z, aux=None, rows=None):
+    """``obj`` at the rows of ``z`` where ``rows`` is true (default all; ``aux``: a per-row
+    pytree passed as its second argument)."""
+    return _evaluate(obj, z, aux, _rows(z, rows), False)
+
+
 def _residuals_and_jacobian(obj, z, aux=None, rows=None):
-    """Residuals and their forward-mode Jacobian in ``z`` at the rows of ``z`` where ``rows`` is
-    true (default all; ``aux``: a per-row pytree passed as ``obj``'s second argument)."""
-    return _evaluate(obj, z, aux, _rows(z, rows))
+    """Residuals and their forward-mode Jacobian in ``z`` at the rows where ``rows`` is true."""
+    return _evaluate(obj, z, aux, _rows(z, rows), True)
 
 
 @dataclasses.dataclass
@@ -678,9 +683,7 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
             step = np.asarray(upd)
         step = np.where(done[:, None], 0.0, step)
         Zt = Zc + step
-        # the trial's Jacobian comes with its residuals: one compiled program serves every evaluation
-        # (half the compilation), and an accepted step needs no second evaluation
-        Rt, Jt = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zt), aux, jnp.asarray(~done)))
+        Rt = np.asarray(_residuals(obj, jnp.asarray(Zt), aux, jnp.asarray(~done)))
         ct = np.where(np.all(np.isfinite(Rt), axis=1), 0.5 * np.sum(Rt**2, axis=1), np.inf)
         if method in ("lm", "tr", "gn"):
             pred = _predicted_reduction(step, g, H)
@@ -700,11 +703,10 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
                         break
                     step = np.where(retry[:, None], step / 2, step)
                     Zh = Zc + step
-                    Rh, Jh = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zh), aux, jnp.asarray(retry)))
+                    Rh = np.asarray(_residuals(obj, jnp.asarray(Zh), aux, jnp.asarray(retry)))
                     ch = np.where(np.all(np.isfinite(Rh), axis=1), 0.5 * np.sum(Rh**2, axis=1), np.inf)
                     better = retry & (ch < cost)
                     Zt, ct = np.where(better[:, None], Zh, Zt), np.where(better, ch, ct)
-                    Rt, Jt = np.where(better[:, None], Rh, Rt), np.where(better[:, None, None], Jh, Jt)
                     accept |= better
                     retry &= ~better
         else:
@@ -712,8 +714,10 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
         prev = cost.copy()
         Zc = np.where(accept[:, None], Zt, Zc)
         cost = np.where(accept, ct, cost)
-        R = np.where(accept[:, None], Rt, R)
-        J = np.where(accept[:, None, None], Jt, J)
+        if accept.any():
+            Rn, Jn = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zc), aux, jnp.asarray(accept)))
+            R = np.where(accept[:, None], Rn, R)
+            J = np.where(accept[:, None, None], Jn, J)
         history.append(float(cost[0]))
         if progress:
             progress(it, float(np.min(cost)), float((radius if method == "tr" else lam)[int(np.argmin(cost))]))
