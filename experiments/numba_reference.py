@@ -151,9 +151,10 @@ def _valve(di, th, om, xv, vv, P1, P2, PA, PB, P, d):
     V1, V2 = P[41] + Av * xv, P[41] - Av * xv
     d[5] = _beta(P1, P, T) / V1 * (Qin1 - Qn1 - Av * vv)
     d[6] = _beta(P2, P, T) / V2 * (Qin2 - Qn2 + Av * vv)
-    # metering edges (eq. 13, laps, clearance leakage, rounding)
-    w, Cd, cr, er, Re_s = P[54], P[55], P[56], P[57], P[58]
-    l0 = 32 * cr / (12 * math.pi)
+    # metering edges (eq. 13, laps; slit from the sleeve corner to the rounded spool corner across
+    # the radial clearance, covered land in series, laminar + turbulent drops)
+    w, Cd, cr, R, Re_s = P[54], P[55], P[56], P[57], P[58]
+    kink = (cr + R) / 64
     k = 2 * Cd * P[42] * math.cos(P[43])
     QA = QB = F_ss = 0.0
     for j in range(4):
@@ -165,9 +166,11 @@ def _valve(di, th, om, xv, vv, P1, P2, PA, PB, P, d):
             hj, dp, sg = -xv - P[61], Ps - PB, -1.0
         else:
             hj, dp, sg = xv - P[62], PB - Pr, 1.0
-        ho = _ramp(hj, er)
-        land = math.sqrt(hj * hj + er * er) - er + l0
-        q = _orifice(Cd, w * ho, 2 * ho, dp, rho, nu, Re_s) + w * cr**3 * dp / (12 * mu * land)
+        sj = _ramp(hj + R, kink)
+        gap = math.sqrt(sj * sj + (cr + R) ** 2) - R
+        r_lam = Re_s * mu / (4 * Cd * Cd * w * gap * gap) + 12 * mu * _ramp(-hj - R, kink) / (w * cr**3)
+        r_turb = rho / (2 * (Cd * w * gap) ** 2)
+        q = 2 * dp / (r_lam + math.sqrt(r_lam * r_lam + 4 * r_turb * abs(dp)))
         if j == 0:
             QA += q
         elif j == 1:
@@ -176,7 +179,7 @@ def _valve(di, th, om, xv, vv, P1, P2, PA, PB, P, d):
             QB -= q
         else:
             QB += q
-        F_ss -= k * sg * w * ho * _sab(dp)
+        F_ss -= k * sg * w * gap * _sab(dp)
     # flow forces and spool (eqs. 4-5)
     drop = _ramp(Ps - Pr - _sab(PA - PB), 1e3) + 1.0
     F_tr = -P[44] * Cd * w * math.sqrt(rho * drop) * vv

@@ -17,6 +17,7 @@ __all__ = [
     "smooth_sign",
     "orifice_flow",
     "laminar_gap_flow",
+    "two_term_flow",
     "smooth_stop_force",
     "coulomb_friction",
     "stribeck_friction",
@@ -86,6 +87,26 @@ def laminar_gap_flow(width, clearance, length, dp, mu):
         mu: dynamic viscosity [Pa s].
     """
     return width * clearance**3 * dp / (12.0 * mu * length)
+
+
+def two_term_flow(r_laminar, r_turbulent, dp):
+    """Flow [m^3/s] through a restriction whose laminar and turbulent pressure drops add,
+    ``dp = r_laminar Q + r_turbulent Q |Q|`` (the two-term loss law ``K = K_1 / Re + K_2`` of
+    orifices at low Reynolds numbers; cf. Ellman & Piche, J. Dyn. Sys. Meas. Control 121 (1999)
+    721, on two-regime orifice formulas), solved for ``Q`` without cancellation::
+
+        Q = 2 dp / (r_laminar + sqrt(r_laminar^2 + 4 r_turbulent |dp|))
+
+    Laminar ``dp / r_laminar`` near zero drop, turbulent ``sign(dp) sqrt(|dp| / r_turbulent)``
+    (Merritt ch. 3) far from it; slope ``1 / r_laminar`` at ``dp = 0`` (continuous first
+    derivative everywhere, for ``r_laminar > 0``).
+
+    Args:
+        r_laminar: linear resistance [Pa s/m^3], > 0.
+        r_turbulent: quadratic resistance [Pa s^2/m^6], >= 0.
+        dp: pressure drop, upstream minus downstream [Pa].
+    """
+    return 2.0 * dp / (r_laminar + jnp.sqrt(r_laminar * r_laminar + 4.0 * r_turbulent * jnp.abs(dp)))
 
 
 def smooth_stop_force(x, v, x_max, stiffness, damping, width):

@@ -27,6 +27,7 @@ from .spool_loop import DrehsvController as DrehsvController
 from .spool_loop import DrehsvLVDT as DrehsvLVDT
 from .spool_loop import SpoolPositionLoop as SpoolPositionLoop
 from .spool_ports import EdgeFlows as EdgeFlows
+from .spool_ports import GeometricSpoolPorts as GeometricSpoolPorts
 from .spool_ports import SpoolPorts as SpoolPorts
 from .spring_tube import SpringTubeArmature as SpringTubeArmature
 from .supply import Supply as Supply

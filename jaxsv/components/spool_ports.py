@@ -23,6 +23,12 @@ fades the same way (a modelling choice: it keeps the open-edge flow the orifice 
 length ``l_0 = 32 c_r / (12 pi)`` makes a zero-lap valve at the null leak exactly Merritt's
 critical-centre value ``Q_l = pi w c_r^2 Ps / (32 mu)`` in total.
 
+:class:`GeometricSpoolPorts` (the two-stage family) takes the null region from the edge geometry
+instead: the radial clearance, the corner radius and the laps set the passage at each edge,
+and a two-term laminar-turbulent law meters it (see that class); no smoothing width sets a
+figure at the null. DREHSV and DDV keep :class:`SpoolPorts` (their parameter files are
+calibrated to it).
+
 Conventions: ``Q_A`` flows out of port A into the load, ``Q_B`` flows from the load back into
 port B (seed 000 eqs. 10-11), so steady flow through a leak-free load has ``Q_A = Q_B``.
 """
@@ -34,9 +40,13 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from ..parameters import Section, parameter
-from ..physics import laminar_gap_flow, orifice_flow, smooth_abs, smooth_pos
+from ..physics import laminar_gap_flow, orifice_flow, smooth_abs, smooth_pos, two_term_flow
 
-__all__ = ["SpoolPorts", "EdgeFlows"]
+__all__ = ["SpoolPorts", "GeometricSpoolPorts", "EdgeFlows"]
+
+_KINK = 1.0 / 64.0
+"""Width of the one smoothed kink of :class:`GeometricSpoolPorts` (where the rounded corner
+meets the covered land, h = -R) as a fraction of ``c_r + R``."""
 
 _EDGE_SIGN = (1.0, -1.0, -1.0, 1.0)  # d(opening)/d(x_v) of edges PA, AT, PB, BT
 
@@ -105,3 +115,58 @@ class SpoolPorts(Section):
     def edge_signs():
         """d(opening)/d(x_v) of the edges (PA, AT, PB, BT): the direction each edge opens."""
         return _EDGE_SIGN
+
+
+class GeometricSpoolPorts(SpoolPorts):
+    """Four-way spool metering whose null region follows from the edge geometry (Merritt
+    ch. 5, the practical critical-centre valve with radial clearance).
+
+    Each edge is a slit of width ``w`` between the sleeve's sharp port corner and the spool's
+    metering corner, rounded with radius ``R = edge_radius``, across the radial clearance
+    ``c = c_r``. At signed geometric opening ``h`` (table of :class:`SpoolPorts`) the smallest
+    passage is the distance from the sleeve corner to the rounded corner::
+
+        gap  = sqrt((h + R)^2 + (c + R)^2) - R     (h >= -R; = c below)
+        land = max(-h - R, 0)                      (covered land length)
+
+    (``sqrt(h^2 + c^2)`` for a sharp corner, ``h`` for a sharp corner without clearance,
+    ``(sqrt 2 - 1) R`` for a rounded one at ``h = c = 0``). The land is a laminar annular gap
+    ``12 mu land / (w c^3)`` (Merritt ch. 3, flow between parallel plates) in series with the
+    slit, whose laminar and turbulent drops add (:func:`jaxsv.physics.two_term_flow`)::
+
+        R_lam = Re_cr mu / (4 C_d^2 w gap^2) + 12 mu land / (w c^3)
+        R_turb = rho / (2 (C_d w gap)^2)
+
+    ``R_lam`` of the slit is the laminar limit of :func:`jaxsv.physics.orifice_flow` (jet
+    Reynolds number ``2 Q / (w nu)`` reaches ``Re_cr`` where the two drops are equal); with
+    ``Re_cr = 128 C_d^2 / pi`` it is the Stokes flow through a slit in a thin wall,
+    ``pi w gap^2 dp / (32 mu)``, from which Merritt's critical-centre null leakage
+    ``pi w c^2 Ps / (32 mu)`` follows. Limits: a sharp edge without clearance (``c, R -> 0``)
+    meters ``C_d w h sqrt(2 dp / rho)`` (seed 000 eq. 13) short by less than the fraction
+    ``Re_cr mu / (8 C_d h sqrt(rho dp / 2))`` (0.5 um / h at 100 bar in MIL-H-5606 at 40 C),
+    and a covered edge closes; an overlapped edge leaks ``w c^3 dp / (12 mu (land + l_0))``
+    in the laminar limit, ``l_0 = Re_cr c / (48 C_d^2)``. The kink
+    at ``h = -R`` is smoothed over ``(c + R) / 64`` (no figure at the null depends on it).
+    """
+
+    edge_radius: jnp.ndarray = parameter("m", (0.0, 5e-5), "corner radius R of the spool's metering edges (0: sharp)")
+
+    def passage(self, h):
+        """Smallest slit ``gap`` and covered ``land`` length [m] of an edge at opening ``h`` [m]."""
+        R, c = self.edge_radius, self.c_r
+        width = _KINK * (c + R)
+        s = smooth_pos(h + R, width)
+        return jnp.sqrt(s * s + (c + R) ** 2) - R, smooth_pos(-h - R, width)
+
+    def edges(self, x_v, P_A, P_B, Ps, Pr, oil) -> EdgeFlows:
+        """Flows, slit areas and pressure drops of the four edges at spool position ``x_v`` [m]."""
+        drops = (Ps - P_A, P_A - Pr, Ps - P_B, P_B - Pr)
+        cdw = self.Cd * self.w
+        Q, A = [], []
+        for h, dp in zip(self.openings(x_v), drops):
+            gap, land = self.passage(h)
+            r_lam = self.Re_cr * oil.mu / (4.0 * self.Cd * cdw * gap * gap) + 12.0 * oil.mu * land / (self.w * self.c_r**3)
+            r_turb = oil.rho / (2.0 * (cdw * gap) ** 2)
+            Q.append(two_term_flow(r_lam, r_turb, dp))
+            A.append(self.w * gap)
+        return EdgeFlows(tuple(Q), tuple(A), drops)

@@ -27,8 +27,8 @@ from ..components import (
     Controller,
     FeedbackSpring,
     FlapperNozzle,
+    GeometricSpoolPorts,
     Spool,
-    SpoolPorts,
     Supply,
     TorqueMotor,
 )
@@ -54,7 +54,7 @@ class TwoStageParams(eqx.Module):
     pilot: FlapperNozzle
     feedback_spring: FeedbackSpring
     spool: Spool
-    ports: SpoolPorts
+    ports: GeometricSpoolPorts
     actuator: Actuator
     lvdt: LVDT
     controller: Controller

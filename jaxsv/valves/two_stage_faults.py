@@ -55,10 +55,9 @@ def _recede(lap, m):
 
 
 def _round(radius, m):
-    # An edge rounded with radius R opens like sqrt((d + R)^2 + R^2) - R in the geometric
-    # opening d: 0.41 R at d = 0. The model's softplus opening of width r gives 0.69 r there,
-    # so the rounding of radius m is a width of about 0.6 m.
-    return radius + 0.6 * m
+    # worn back by m, the corner rounds with a radius of the same order (ports.edge_radius is
+    # the corner radius of jaxsv.components.GeometricSpoolPorts)
+    return radius + m
 
 
 #: The family's faults, in the order listings show them.
@@ -189,7 +188,7 @@ FAULTS = (
     transform_fault(
         "spool_edge_wear",
         "slide/sleeve erosion: the four metering edges worn back by this much (ports.lap_* decreased: underlap) "
-        "and rounded (ports.edge_radius increased by 0.6 of it); null leakage up, pressure gain down",
+        "and rounded (ports.edge_radius increased by it); null leakage up, pressure gain down",
         "m",
         (0.0, 20e-6),
         {**{n: _recede for n in _LAPS}, "ports.edge_radius": _round},
