@@ -152,7 +152,7 @@ def _valve(di, th, om, xv, vv, P1, P2, PA, PB, P, d):
     d[5] = _beta(P1, P, T) / V1 * (Qin1 - Qn1 - Av * vv)
     d[6] = _beta(P2, P, T) / V2 * (Qin2 - Qn2 + Av * vv)
     # metering edges (eq. 13, laps; slit from the sleeve corner to the rounded spool corner across
-    # the radial clearance, covered land in series, laminar + turbulent drops)
+    # the radial clearance, covered land in series, laminar-turbulent blend)
     w, Cd, cr, R, Re_s = P[54], P[55], P[56], P[57], P[58]
     kink = (cr + R) / 64
     k = 2 * Cd * P[42] * math.cos(P[43])
@@ -168,9 +168,9 @@ def _valve(di, th, om, xv, vv, P1, P2, PA, PB, P, d):
             hj, dp, sg = xv - P[62], PB - Pr, 1.0
         sj = _ramp(hj + R, kink)
         gap = math.sqrt(sj * sj + (cr + R) ** 2) - R
-        r_lam = Re_s * mu / (4 * Cd * Cd * w * gap * gap) + 12 * mu * _ramp(-hj - R, kink) / (w * cr**3)
-        r_turb = rho / (2 * (Cd * w * gap) ** 2)
-        q = 2 * dp / (r_lam + math.sqrt(r_lam * r_lam + 4 * r_turb * abs(dp)))
+        r_lam, r_turb = Re_s * mu / (4 * Cd * Cd * w * gap * gap), rho / (2 * (Cd * w * gap) ** 2)
+        r_land = 12 * mu * _ramp(-hj - R, kink) / (w * cr**3)
+        q = dp / (r_land + (r_lam**4 + (r_turb * dp) ** 2) ** 0.25)
         if j == 0:
             QA += q
         elif j == 1:

@@ -172,7 +172,7 @@ class TwoStageReference:
         d["P1"] = beta(P1) / V1 * (Qin1 - Qn1 - Av * vv)
         d["P2"] = beta(P2) / V2 * (Qin2 - Qn2 + Av * vv)
         # ---- metering edges (eq. 13 with laps; slit from sleeve corner to rounded spool corner
-        # across the radial clearance, covered land in series, laminar + turbulent drops)
+        # across the radial clearance, covered land in series, laminar-turbulent blend)
         w, Cd, cr, R, Re_s = (v["ports." + k] for k in ("w", "Cd", "c_r", "edge_radius", "Re_cr"))
         laps = [v["ports.lap_PA"], v["ports.lap_AT"], v["ports.lap_PB"], v["ports.lap_BT"]]
         h = [xv - laps[0], -xv - laps[1], -xv - laps[2], xv - laps[3]]
@@ -183,9 +183,9 @@ class TwoStageReference:
             s_ = softplus_ramp(hi + R, kink)
             gap = math.sqrt(s_ * s_ + (cr + R) ** 2) - R
             area.append(w * gap)
-            r_lam = Re_s * mu / (4 * Cd**2 * w * gap**2) + 12 * mu * softplus_ramp(-hi - R, kink) / (w * cr**3)
-            r_turb = rho / (2 * (Cd * w * gap) ** 2)
-            Q.append(2 * dp / (r_lam + math.sqrt(r_lam**2 + 4 * r_turb * abs(dp))))
+            r_lam, r_turb = Re_s * mu / (4 * Cd**2 * w * gap**2), rho / (2 * (Cd * w * gap) ** 2)
+            r_land = 12 * mu * softplus_ramp(-hi - R, kink) / (w * cr**3)
+            Q.append(dp / (r_land + (r_lam**4 + (r_turb * dp) ** 2) ** 0.25))
         QA, QB = Q[0] - Q[1], Q[3] - Q[2]
         # ---- flow forces and spool (eqs. 4-5)
         k = 2 * Cd * v["spool.Cv"] * math.cos(v["spool.jet_angle"])

@@ -17,7 +17,7 @@ __all__ = [
     "smooth_sign",
     "orifice_flow",
     "laminar_gap_flow",
-    "two_term_flow",
+    "resistance_flow",
     "smooth_stop_force",
     "coulomb_friction",
     "stribeck_friction",
@@ -89,24 +89,28 @@ def laminar_gap_flow(width, clearance, length, dp, mu):
     return width * clearance**3 * dp / (12.0 * mu * length)
 
 
-def two_term_flow(r_laminar, r_turbulent, dp):
-    """Flow [m^3/s] through a restriction whose laminar and turbulent pressure drops add,
-    ``dp = r_laminar Q + r_turbulent Q |Q|`` (the two-term loss law ``K = K_1 / Re + K_2`` of
-    orifices at low Reynolds numbers; cf. Ellman & Piche, J. Dyn. Sys. Meas. Control 121 (1999)
-    721, on two-regime orifice formulas), solved for ``Q`` without cancellation::
+def resistance_flow(r_laminar, r_turbulent, dp, r_series=0.0):
+    """Flow [m^3/s] through an orifice of laminar resistance ``r_laminar`` and turbulent
+    resistance ``r_turbulent``, blended as :func:`orifice_flow` (the Simscape transition law,
+    written in resistances), in series with a laminar resistance ``r_series`` (a sealing land)::
 
-        Q = 2 dp / (r_laminar + sqrt(r_laminar^2 + 4 r_turbulent |dp|))
+        Q = dp / (r_series + (r_laminar^4 + r_turbulent^2 dp^2)^(1/4))
 
-    Laminar ``dp / r_laminar`` near zero drop, turbulent ``sign(dp) sqrt(|dp| / r_turbulent)``
-    (Merritt ch. 3) far from it; slope ``1 / r_laminar`` at ``dp = 0`` (continuous first
-    derivative everywhere, for ``r_laminar > 0``).
+    The orifice alone: laminar ``dp / r_laminar`` near zero drop, turbulent ``sign(dp)
+    sqrt(|dp| / r_turbulent)`` (Merritt ch. 3) far from it, to ``O((r_laminar^2 / (r_turbulent
+    dp))^2)``; :func:`orifice_flow` is it with ``r_turbulent = rho / (2 (cd A)^2)``,
+    ``r_laminar = Re_cr mu / (2 cd^2 A D_h)``. In series the orifice's secant resistance is
+    taken at the whole drop: exact when the flow is laminar (resistances add) or when either
+    part dominates. Smooth; slope ``1 / (r_series + r_laminar)`` at ``dp = 0``.
 
     Args:
-        r_laminar: linear resistance [Pa s/m^3], > 0.
-        r_turbulent: quadratic resistance [Pa s^2/m^6], >= 0.
+        r_laminar: the orifice's linear resistance [Pa s/m^3], > 0.
+        r_turbulent: its quadratic resistance [Pa s^2/m^6], >= 0.
         dp: pressure drop, upstream minus downstream [Pa].
+        r_series: laminar resistance in series [Pa s/m^3], >= 0.
     """
-    return 2.0 * dp / (r_laminar + jnp.sqrt(r_laminar * r_laminar + 4.0 * r_turbulent * jnp.abs(dp)))
+    x = r_turbulent * dp / (r_laminar * r_laminar)
+    return dp / (r_series + r_laminar * (1.0 + x * x) ** 0.25)
 
 
 def smooth_stop_force(x, v, x_max, stiffness, damping, width):

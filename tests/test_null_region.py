@@ -10,7 +10,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxsv import parameters
+import jaxsv
+from jaxsv import cli, parameters
+from jaxsv.analysis.static_curves import bench_systems, pressure_curve
 from jaxsv.components import spool_ports
 from jaxsv.systems import hydraulic_context
 
@@ -56,8 +58,8 @@ def null_coefficients(po, Ps, oil):
 
 def test_sharp_edge_without_clearance_is_the_ideal_critical_centre(moog31, ctx):
     """c_r -> 0, R = 0: an open edge meters seed 000 eq. 13, Q = C_d w h sqrt(2 dp / rho), short
-    by no more than the laminar fraction Re_cr mu / (8 C_d h sqrt(rho dp / 2)) (the two-term
-    law's first correction), and a covered edge is shut."""
+    by no more than a^4 / 4, a = Re_cr mu / (4 C_d h sqrt(rho dp / 2)) (the laminar-turbulent
+    blend's first correction), and a covered edge is shut."""
     oil, Ps, _ = ctx
     po = ports(moog31, c_r=1e-8, edge_radius=0.0)
     rho, mu, Cd, w = float(oil.rho), float(oil.mu), float(po.Cd), float(po.w)
@@ -65,9 +67,9 @@ def test_sharp_edge_without_clearance_is_the_ideal_critical_centre(moog31, ctx):
     for h in np.array([2.0, 20.0, 240.0]) * UM:
         ideal = Cd * w * h * np.sqrt(2 * dp / rho)
         shortfall = 1.0 - float(edge_flow(po, h, dp, oil)) / ideal
-        bound = float(po.Re_cr) * mu / (8 * Cd * h * np.sqrt(rho * dp / 2))
-        assert 0.0 < shortfall < bound * 1.001
-    assert bound < 3e-3  # at the rated opening the ideal law to 0.3 %
+        a = float(po.Re_cr) * mu / (4 * Cd * h * np.sqrt(rho * dp / 2))
+        assert -((1e-8 / h) ** 2) < shortfall < a**4 / 4 * 1.001  # the slit sqrt(h^2 + c^2) is a little wider
+    assert a**4 / 4 < 1e-9  # at the rated opening the ideal law
     assert abs(float(edge_flow(po, -2.0 * UM, dp, oil))) < 1e-6 * ideal
     # the bridge: no null leakage, a pressure sensitivity without bound as c_r -> 0
     kq, kc, leak = null_coefficients(po, Ps, oil)
@@ -83,10 +85,10 @@ def test_overlapped_edge_leaks_laminar_annular_flow(moog31, ctx):
     po = ports(moog31, c_r=c, edge_radius=0.0)
     mu, Cd, w = float(oil.mu), float(po.Cd), float(po.w)
     l0 = float(po.Re_cr) * c / (48 * Cd**2)
-    dp = 1e6  # 10 bar: the slit's turbulent drop is 0.1 % of it
+    dp = 1e5  # 1 bar: laminar
     for L in np.array([50.0, 200.0]) * UM:
         annulus = w * c**3 * dp / (12 * mu * (L + l0))
-        np.testing.assert_allclose(float(edge_flow(po, -L, dp, oil)), annulus, rtol=3e-3)
+        np.testing.assert_allclose(float(edge_flow(po, -L, dp, oil)), annulus, rtol=1e-3)
 
 
 def test_critical_centre_null_leakage_is_merritts(moog31, ctx):
@@ -113,6 +115,22 @@ def test_underlapped_valve_has_merritts_null_coefficients(moog31, ctx):
     np.testing.assert_allclose(kq, 2 * v, rtol=0.01)
     np.testing.assert_allclose(kc, v * U / Ps, rtol=0.01)
     np.testing.assert_allclose(leak, 2 * v * U, rtol=0.01)
+
+
+@pytest.mark.parametrize("c, R", [(3.0 * UM, 3.0 * UM), (1.0 * UM, 5.0 * UM), (3.0 * UM, 1.0 * UM)])
+def test_rounded_critical_centre_null_pressure_sensitivity(moog31, ctx, c, R):
+    """Zero lap, corners of radius R: the null passage gap_0 = sqrt(R^2 + (c + R)^2) - R opens
+    at d gap / dh = R / (gap_0 + R), and for any law Q(gap, dp) of the slit's resistances
+    (both ~ 1 / gap^2), K_q0 / K_c0 = 2 Ps R / (gap_0 (gap_0 + R)): the null pressure
+    sensitivity depends on the geometry alone. K_c0 is the slit's dQ/dp at Ps / 2."""
+    oil, Ps, _ = ctx
+    po = ports(moog31, c_r=c, edge_radius=R, lap=0.0)
+    kq, kc, leak = null_coefficients(po, Ps, oil)
+    gap0 = np.hypot(R, c + R) - R
+    np.testing.assert_allclose(kq / kc, 2 * Ps * R / (gap0 * (gap0 + R)), rtol=1e-6)
+    slope = jax.grad(lambda dp: edge_flow(po, 0.0, dp, oil))(0.5 * Ps)
+    np.testing.assert_allclose(kc, float(slope), rtol=1e-9)
+    np.testing.assert_allclose(leak, 2 * float(edge_flow(po, 0.0, 0.5 * Ps, oil)), rtol=1e-12)
 
 
 def test_null_figures_do_not_depend_on_the_smoothing_width(moog31, ctx, monkeypatch):
@@ -159,3 +177,27 @@ def test_gradients_are_finite_at_the_exact_null(moog31, ctx, R, lap):
         dz[k] = h
         fd = (np.asarray(f(z0 + dz)) - np.asarray(f(z0 - dz))) / (2 * h)
         np.testing.assert_allclose(J[:, k], fd, rtol=2e-3, atol=1e-7 * float(np.abs(J).max()))
+
+
+def test_static_fit_recovers_clearance_and_corner_radius_from_a_leakage_curve(moog31, tmp_path):
+    """A blocked-port leakage curve near the null made with c_r = 4 um, R = 1.5 um (moog31:
+    3 um, 3 um), written as a bench file, fitted with ``jaxsv fit --kind static --curve
+    current:leakage --ports blocked --free ports.c_r,ports.edge_radius``: the peak height and
+    its width in current tell the two apart, and the fit returns the made values."""
+    truth = {"ports.c_r": 4.0 * UM, "ports.edge_radius": 1.5 * UM}
+    made = moog31
+    for name, value in truth.items():
+        made = parameters.replace(made, name, value)
+    currents = np.linspace(-0.5e-3, 0.5e-3, 21)
+    curve = pressure_curve(bench_systems(jaxsv.TwoStageValve(drive="current"))[1], made, jnp.asarray(currents))
+    assert bool(np.all(curve.ok))
+    leak = np.asarray(curve.outputs["Q_supply"]) * 6e4
+    data = tmp_path / "leakage.csv"
+    data.write_text("current (mA),leakage (L/min)\n" + "".join(f"{i * 1e3:.6f},{q:.8f}\n" for i, q in zip(currents, leak)))
+    out = tmp_path / "fit"
+    rc = cli.main(["fit", str(data), "--kind", "static", "--curve", "current:leakage", "--ports", "blocked",
+                   "--free", "ports.c_r,ports.edge_radius", "--noise", "leakage=0.0005L/min", "--out", str(out)])
+    assert rc == 0
+    fitted = jaxsv.load_params(out / "fitted.toml")
+    for name, value in truth.items():
+        np.testing.assert_allclose(float(parameters.get(fitted, name)), value, rtol=0.01)

@@ -93,10 +93,10 @@ def test_pressure_gain_against_steady_solves_and_merritt(moog31, bench, healthy,
     difference of two independent steady blocked-port solves (scipy's fsolve, MINPACK hybrid
     Powell, from rest) at +-0.1 uA; (2) those solves at the reported +-40 % currents give
     P_L = -+0.4 (Ps - Pr), so the average-slope figure is what the curve says; (3) against
-    Merritt's critical-centre estimate with laminar clearance leakage, K_p0 = 32 mu C_d
-    sqrt(Ps / rho) / (pi c_r^2) [Pa/m] times x_v / i: same sign and order (the model's
-    0.5 um edge rounding keeps each edge slightly open at the null, so its null slope is lower,
-    0.68 K_p0, and the curve steepens away from the null: the +-40 % average is 1.35 K_p0);
+    the closed form of a critical centre with rounded corners (GeometricSpoolPorts): each edge's
+    null passage gap_0 = sqrt(R^2 + (c_r + R)^2) - R opens at d gap / dh = R / (gap_0 + R), so
+    K_p0 = K_q0 / K_c0 = 2 (Ps - Pr) R / (gap_0 (gap_0 + R)) [Pa/m] whatever the flow regime,
+    times x_v / i; the curve flattens away from the null (the +-40 % average is lower);
     (4) it is large: P_L saturates within a few % of rated current."""
     blocked = bench[1]
     pg = healthy.pressure
@@ -121,23 +121,31 @@ def test_pressure_gain_against_steady_solves_and_merritt(moog31, bench, healthy,
     np.testing.assert_allclose(P_L(float(pg.current_low)) / (0.4 * dP), -1.0, rtol=1e-2)
 
     po = moog31.ports
-    merritt = 32 * mu * float(po.Cd) * np.sqrt(dP / rho) / (np.pi * float(po.c_r) ** 2) * float(healthy.figures.static_gain)
-    assert 0.4 < float(pg.null_slope) / merritt < 1.0
-    assert 1.0 < float(pg.gain) / merritt < 2.0
+    R, c = float(po.edge_radius), float(po.c_r)
+    gap0 = np.hypot(R, c + R) - R
+    rounded = 2 * dP * R / (gap0 * (gap0 + R)) * float(healthy.figures.static_gain)
+    np.testing.assert_allclose(float(pg.null_slope), rounded, rtol=0.03)
+    assert 0.7 < float(pg.gain) / float(pg.null_slope) < 1.0
     ir = float(moog31.torque_motor.i_rated)
     assert float(pg.gain) * ir > 20 * dP
 
 
 def test_leakage_against_hand_calculation(moog31, healthy, oil):
-    """Null leakage at blocked ports: the power stage leaks Merritt's critical-centre
-    Q_l = pi w c_r^2 (Ps - Pr) / (32 mu) (the clearance model is calibrated to it; the rounded
-    edges add a little orifice flow); the pilot bridge at the null passes 2 C_d0 A_0
+    """Null leakage at blocked ports: the power stage's two supply edges, each a slit of
+    gap_0 = sqrt(R^2 + (c_r + R)^2) - R under half the supply, pass dp / (R_l^4 + R_t^2
+    dp^2)^(1/4) with R_l = Re_cr mu / (4 C_d^2 w gap_0^2), R_t = rho / (2 (C_d w gap_0)^2)
+    (the orifice blend; about 0.6 x Merritt's laminar pi w c_r^2 (Ps - Pr) / (32 mu): the
+    slit is partly turbulent at 3000 psi); the pilot bridge at the null passes 2 C_d0 A_0
     sqrt((Ps - Pr) / rho) (each upstream orifice drops half the supply); the total is their sum."""
     rho, mu, dP = oil
     f = healthy.figures
     po, pil = moog31.ports, moog31.pilot
-    merritt = np.pi * float(po.w) * float(po.c_r) ** 2 * dP / (32 * mu)
-    assert 1.0 < float(f.spool_leakage) / merritt < 1.1
+    R, c, w, Cd = float(po.edge_radius), float(po.c_r), float(po.w), float(po.Cd)
+    gap0 = np.hypot(R, c + R) - R
+    r_l, r_t = float(po.Re_cr) * mu / (4 * Cd**2 * w * gap0**2), rho / (2 * (Cd * w * gap0) ** 2)
+    slit = 0.5 * dP / (r_l**4 + (0.5 * r_t * dP) ** 2) ** 0.25  # one edge at dp = (Ps - Pr) / 2
+    np.testing.assert_allclose(float(f.spool_leakage), 2 * slit, rtol=1e-3)
+    assert 0.3 < 2 * slit / (np.pi * w * c**2 * dP / (32 * mu)) < 0.7
     bridge = 2 * float(pil.Cd0) * np.pi * float(pil.D01) ** 2 / 4 * np.sqrt(dP / rho)
     np.testing.assert_allclose(float(f.pilot_leakage), bridge, rtol=1e-2)
     np.testing.assert_allclose(float(f.null_leakage), float(f.pilot_leakage + f.spool_leakage), rtol=1e-12)

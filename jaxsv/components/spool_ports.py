@@ -25,7 +25,7 @@ critical-centre value ``Q_l = pi w c_r^2 Ps / (32 mu)`` in total.
 
 :class:`GeometricSpoolPorts` (the two-stage family) takes the null region from the edge geometry
 instead: the radial clearance, the corner radius and the laps set the passage at each edge,
-and a two-term laminar-turbulent law meters it (see that class); no smoothing width sets a
+and a laminar-turbulent law in resistances meters it (see that class); no smoothing width sets a
 figure at the null. DREHSV and DDV keep :class:`SpoolPorts` (their parameter files are
 calibrated to it).
 
@@ -40,7 +40,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from ..parameters import Section, parameter
-from ..physics import laminar_gap_flow, orifice_flow, smooth_abs, smooth_pos, two_term_flow
+from ..physics import laminar_gap_flow, orifice_flow, resistance_flow, smooth_abs, smooth_pos
 
 __all__ = ["SpoolPorts", "GeometricSpoolPorts", "EdgeFlows"]
 
@@ -131,22 +131,26 @@ class GeometricSpoolPorts(SpoolPorts):
 
     (``sqrt(h^2 + c^2)`` for a sharp corner, ``h`` for a sharp corner without clearance,
     ``(sqrt 2 - 1) R`` for a rounded one at ``h = c = 0``). The land is a laminar annular gap
-    ``12 mu land / (w c^3)`` (Merritt ch. 3, flow between parallel plates) in series with the
-    slit, whose laminar and turbulent drops add (:func:`jaxsv.physics.two_term_flow`)::
+    ``R_land = 12 mu land / (w c^3)`` (Merritt ch. 3, flow between parallel plates) in series
+    with the slit, metered by the laminar-turbulent blend of :func:`jaxsv.physics.orifice_flow`
+    (:func:`jaxsv.physics.resistance_flow`, the same law in resistances)::
 
-        R_lam = Re_cr mu / (4 C_d^2 w gap^2) + 12 mu land / (w c^3)
-        R_turb = rho / (2 (C_d w gap)^2)
+        Q = dp / (R_land + (R_lam^4 + R_turb^2 dp^2)^(1/4))
+        R_lam = Re_cr mu / (4 C_d^2 w gap^2),   R_turb = rho / (2 (C_d w gap)^2)
 
-    ``R_lam`` of the slit is the laminar limit of :func:`jaxsv.physics.orifice_flow` (jet
-    Reynolds number ``2 Q / (w nu)`` reaches ``Re_cr`` where the two drops are equal); with
-    ``Re_cr = 128 C_d^2 / pi`` it is the Stokes flow through a slit in a thin wall,
-    ``pi w gap^2 dp / (32 mu)``, from which Merritt's critical-centre null leakage
-    ``pi w c^2 Ps / (32 mu)`` follows. Limits: a sharp edge without clearance (``c, R -> 0``)
-    meters ``C_d w h sqrt(2 dp / rho)`` (seed 000 eq. 13) short by less than the fraction
-    ``Re_cr mu / (8 C_d h sqrt(rho dp / 2))`` (0.5 um / h at 100 bar in MIL-H-5606 at 40 C),
-    and a covered edge closes; an overlapped edge leaks ``w c^3 dp / (12 mu (land + l_0))``
-    in the laminar limit, ``l_0 = Re_cr c / (48 C_d^2)``. The kink
-    at ``h = -R`` is smoothed over ``(c + R) / 64`` (no figure at the null depends on it).
+    ``R_lam`` of the slit is the laminar limit of :func:`jaxsv.physics.orifice_flow` (area
+    ``w gap``, hydraulic diameter ``2 gap``: the jet Reynolds number ``2 Q / (w nu)`` reaches
+    ``Re_cr`` where the laminar and turbulent laws meet); with ``Re_cr = 128 C_d^2 / pi`` it is
+    the Stokes flow through a slit in a thin wall, ``pi w gap^2 dp / (32 mu)``, from which
+    Merritt's critical-centre null leakage ``pi w c^2 Ps / (32 mu)`` follows.
+
+    Limits: a sharp edge without clearance (``c, R -> 0``) meters ``C_d w h sqrt(2 dp / rho)``
+    (seed 000 eq. 13) short by less than the fraction ``a^4 / 4``, ``a = Re_cr mu / (4 C_d h
+    sqrt(rho dp / 2))`` (``a = 1 um / h`` at 100 bar in MIL-H-5606 at 40 C), and a covered edge
+    closes; an overlapped edge leaks ``w c^3 dp / (12 mu (land + l_0))`` in the laminar limit,
+    ``l_0 = Re_cr c / (48 C_d^2)``. The kink at ``h = -R`` is smoothed over ``(c + R) / 64``:
+    no figure at the null depends on it when ``R > 0``; with sharp corners the null slopes are
+    the mean of the one-sided ones.
     """
 
     edge_radius: jnp.ndarray = parameter("m", (0.0, 5e-5), "corner radius R of the spool's metering edges (0: sharp)")
@@ -165,8 +169,8 @@ class GeometricSpoolPorts(SpoolPorts):
         Q, A = [], []
         for h, dp in zip(self.openings(x_v), drops):
             gap, land = self.passage(h)
-            r_lam = self.Re_cr * oil.mu / (4.0 * self.Cd * cdw * gap * gap) + 12.0 * oil.mu * land / (self.w * self.c_r**3)
+            r_lam = self.Re_cr * oil.mu / (4.0 * self.Cd * cdw * gap * gap)
             r_turb = oil.rho / (2.0 * (cdw * gap) ** 2)
-            Q.append(two_term_flow(r_lam, r_turb, dp))
+            Q.append(resistance_flow(r_lam, r_turb, dp, 12.0 * oil.mu * land / (self.w * self.c_r**3)))
             A.append(self.w * gap)
         return EdgeFlows(tuple(Q), tuple(A), drops)
