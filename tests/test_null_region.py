@@ -183,7 +183,8 @@ def test_static_fit_recovers_clearance_and_corner_radius_from_a_leakage_curve(mo
     """A blocked-port leakage curve near the null made with c_r = 4 um, R = 1.5 um (moog31:
     3 um, 3 um), written as a bench file, fitted with ``jaxsv fit --kind static --curve
     current:leakage --ports blocked --free ports.c_r,ports.edge_radius``: the peak height and
-    its width in current tell the two apart, and the fit returns the made values."""
+    its width in current tell the two apart, and the fit returns the made values (within 3 %,
+    the noise 0.0005 L/min added to the curve and stated to the fit: exit status 0)."""
     truth = {"ports.c_r": 4.0 * UM, "ports.edge_radius": 1.5 * UM}
     made = moog31
     for name, value in truth.items():
@@ -191,13 +192,14 @@ def test_static_fit_recovers_clearance_and_corner_radius_from_a_leakage_curve(mo
     currents = np.linspace(-0.5e-3, 0.5e-3, 21)
     curve = pressure_curve(bench_systems(jaxsv.TwoStageValve(drive="current"))[1], made, jnp.asarray(currents))
     assert bool(np.all(curve.ok))
-    leak = np.asarray(curve.outputs["Q_supply"]) * 6e4
+    noise = 0.0005  # L/min, as stated to the fit
+    leak = np.asarray(curve.outputs["Q_supply"]) * 6e4 + noise * np.random.default_rng(15).standard_normal(currents.size)
     data = tmp_path / "leakage.csv"
     data.write_text("current (mA),leakage (L/min)\n" + "".join(f"{i * 1e3:.6f},{q:.8f}\n" for i, q in zip(currents, leak)))
     out = tmp_path / "fit"
     rc = cli.main(["fit", str(data), "--kind", "static", "--curve", "current:leakage", "--ports", "blocked",
-                   "--free", "ports.c_r,ports.edge_radius", "--noise", "leakage=0.0005L/min", "--out", str(out)])
-    assert rc == 0
+                   "--free", "ports.c_r,ports.edge_radius", "--noise", f"leakage={noise}L/min", "--out", str(out)])
+    assert rc == 0, (out / "report.txt").read_text()
     fitted = jaxsv.load_params(out / "fitted.toml")
     for name, value in truth.items():
-        np.testing.assert_allclose(float(parameters.get(fitted, name)), value, rtol=0.01)
+        np.testing.assert_allclose(float(parameters.get(fitted, name)), value, rtol=0.03)

@@ -130,11 +130,11 @@ def test_pressure_gain_against_steady_solves_and_merritt(moog31, bench, healthy,
     assert float(pg.gain) * ir > 20 * dP
 
 
-def test_leakage_against_hand_calculation(moog31, healthy, oil):
+def test_leakage_against_hand_calculation(moog31, bench, healthy, oil):
     """Null leakage at blocked ports: the power stage's two supply edges, each a slit of
     gap_0 = sqrt(R^2 + (c_r + R)^2) - R under half the supply, pass dp / (R_l^4 + R_t^2
     dp^2)^(1/4) with R_l = Re_cr mu / (4 C_d^2 w gap_0^2), R_t = rho / (2 (C_d w gap_0)^2)
-    (the orifice blend; about 0.6 x Merritt's laminar pi w c_r^2 (Ps - Pr) / (32 mu): the
+    (the orifice blend; about 0.55 x Merritt's laminar pi w c_r^2 (Ps - Pr) / (32 mu): the
     slit is partly turbulent at 3000 psi); the pilot bridge at the null passes 2 C_d0 A_0
     sqrt((Ps - Pr) / rho) (each upstream orifice drops half the supply); the total is their sum."""
     rho, mu, dP = oil
@@ -149,11 +149,14 @@ def test_leakage_against_hand_calculation(moog31, healthy, oil):
     bridge = 2 * float(pil.Cd0) * np.pi * float(pil.D01) ** 2 / 4 * np.sqrt(dP / rho)
     np.testing.assert_allclose(float(f.pilot_leakage), bridge, rtol=1e-2)
     np.testing.assert_allclose(float(f.null_leakage), float(f.pilot_leakage + f.spool_leakage), rtol=1e-12)
-    # the leakage curve peaks at the null (critical centre) and falls to the pilot flow away from it
+    # the leakage curve peaks at the null (critical centre) and falls to the pilot flow away from
+    # it: well beyond the null region (+-0.2 mA, the clearance and corner radius) the covered
+    # lands (57 um at a quarter of rated current) leak laminarly, a fraction of the null value
     lk = healthy.pressure.curve
     q = np.asarray(lk["Q_supply"])
     assert np.argmax(q) in (len(q) // 2 - 1, len(q) // 2, len(q) // 2 + 1)
-    assert q[0] < 0.6 * q.max()
+    away = st.leakage(bench[1], moog31, current=0.25 * float(moog31.torque_motor.i_rated))
+    assert float(away.total) < 0.6 * q.max() and float(away.spool) < 0.25 * float(f.spool_leakage)
 
 
 # ---- flow figures --------------------------------------------------------------------------------
@@ -193,7 +196,9 @@ def test_clogged_nozzle_shifts_null_and_breaks_symmetry(moog31, bench, healthy):
     f = st.flow_figures(st.flow_curve(no_load, p, jnp.linspace(-ir, ir, 41)), ir)
     i0 = float(st.null_bias(no_load, p))
     assert -2e-3 < i0 < -0.5e-3  # clogging nozzle 1 lowers P1: a negative current rebalances
-    np.testing.assert_allclose(float(f.null_bias), i0, atol=1e-6)
+    # the flow curve's zero crossing on its 0.4 mA grid, interpolated through the curved null
+    # region (clearance and corner radius), against the refined null bias: within 0.25 % rated
+    np.testing.assert_allclose(float(f.null_bias), i0, atol=2e-5)
     assert abs(float(f.symmetry)) > 1e-3 > abs(float(healthy.figures.symmetry))
     np.testing.assert_allclose(float(f.flow_gain), float(healthy.figures.flow_gain), rtol=1e-2)
     lk = st.leakage(blocked, p, current=i0)
@@ -205,13 +210,15 @@ def test_clogged_nozzle_shifts_null_and_breaks_symmetry(moog31, bench, healthy):
 
 def test_quasi_static_matches_steady_without_friction(moog31, healthy):
     """Frictionless valve: both branches of the slow cycle lie on the steady flow curve once the
-    valve's lag is removed; without removal the branches are displaced by rate x lag, which
-    checks the linearised lag against the simulation."""
+    valve's lag is removed (outside the null region, whose curvature over +-0.2 mA, the power
+    stage's clearance and corner radius, the 0.4 mA steps of the steady curve do not resolve);
+    without removal the branches are displaced by rate x lag, which checks the linearised lag
+    against the simulation."""
     steady, sw = healthy.flow, healthy.sweep
     ir = float(moog31.torque_motor.i_rated)
     q_rated = float(healthy.figures.rated_flow)
     for b in (sw.up, sw.down):
-        inner = np.abs(np.asarray(b.current)) < 0.9 * ir
+        inner = (np.abs(np.asarray(b.current)) < 0.9 * ir) & (np.abs(np.asarray(b.current)) > 0.1 * ir)
         dev = np.asarray(b["Q_L"] - jnp.interp(b.current, steady.current, steady["Q_L"]))[inner]
         assert np.max(np.abs(dev)) < 1e-3 * q_rated
     assert float(healthy.figures.hysteresis) < 5e-4

@@ -55,9 +55,10 @@ def _recede(lap, m):
 
 
 def _round(radius, m):
-    # worn back by m, the corner rounds with a radius of the same order (ports.edge_radius is
-    # the corner radius of jaxsv.components.GeometricSpoolPorts)
-    return radius + m
+    # worn back by m, the corner also rounds: its radius (ports.edge_radius, the corner radius
+    # of jaxsv.components.GeometricSpoolPorts) grows by a quarter of the wear [estimate: the
+    # split between setting back and rounding is not measured]
+    return radius + 0.25 * m
 
 
 #: The family's faults, in the order listings show them.
@@ -188,7 +189,7 @@ FAULTS = (
     transform_fault(
         "spool_edge_wear",
         "slide/sleeve erosion: the four metering edges worn back by this much (ports.lap_* decreased: underlap) "
-        "and rounded (ports.edge_radius increased by it); null leakage up, pressure gain down",
+        "and rounded (ports.edge_radius increased by a quarter of it); null leakage up, pressure gain down",
         "m",
         (0.0, 20e-6),
         {**{n: _recede for n in _LAPS}, "ports.edge_radius": _round},
