@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import jaxsv
-from jaxsv import cli, parameters
+from jaxsv import cli, parameters, physics
 from jaxsv.analysis.static_curves import bench_systems, pressure_curve
 from jaxsv.components import spool_ports
 from jaxsv.systems import hydraulic_context
@@ -54,6 +54,20 @@ def null_coefficients(po, Ps, oil):
     kq = jax.grad(lambda x: bridge(po, x, 0.0, Ps, oil)[0])(0.0)
     kc = -jax.grad(lambda p: bridge(po, 0.0, p, Ps, oil)[0])(0.0)
     return float(kq), float(kc), float(bridge(po, 0.0, 0.0, Ps, oil)[1])
+
+
+def test_resistance_flow_is_the_orifice_blend(ctx):
+    """physics.resistance_flow with r_turbulent = rho / (2 (C_d A)^2), r_laminar = Re_cr mu /
+    (2 C_d^2 A D_h) is physics.orifice_flow (the same law in resistances), through zero drop and
+    up to 3000 psi; a series laminar resistance adds to r_laminar where the flow is laminar."""
+    oil, _, _ = ctx
+    rho, mu, nu = float(oil.rho), float(oil.mu), float(oil.nu)
+    cd, A, dh, re = 0.61, 2e-8, 3e-6, 12.0
+    dp = jnp.array([-2e7, -1e5, -10.0, 0.0, 3.0, 1e4, 1e6, 2e7])
+    r_l, r_t = re * mu / (2 * cd**2 * A * dh), rho / (2 * (cd * A) ** 2)
+    np.testing.assert_allclose(physics.resistance_flow(r_l, r_t, dp), physics.orifice_flow(cd, A, dh, dp, rho, nu, re),
+                               rtol=1e-12, atol=0)
+    np.testing.assert_allclose(physics.resistance_flow(r_l, r_t, 1.0, 3 * r_l), 1.0 / (4 * r_l), rtol=1e-9)
 
 
 def test_sharp_edge_without_clearance_is_the_ideal_critical_centre(moog31, ctx):
