@@ -26,7 +26,7 @@ critical-centre value ``Q_l = pi w c_r^2 Ps / (32 mu)`` in total.
 :class:`GeometricSpoolPorts` (the two-stage family) takes the null region from the edge geometry
 instead: the radial clearance, the corner radius and the laps set the passage at each edge,
 and a laminar-turbulent law in resistances meters it (see that class); no smoothing width sets a
-figure at the null. DREHSV and DDV keep :class:`SpoolPorts` (their parameter files are
+figure at the null of a rounded edge. DREHSV and DDV keep :class:`SpoolPorts` (their parameter files are
 calibrated to it).
 
 Conventions: ``Q_A`` flows out of port A into the load, ``Q_B`` flows from the load back into
@@ -163,7 +163,8 @@ class GeometricSpoolPorts(SpoolPorts):
         return jnp.sqrt(s * s + (c + R) ** 2) - R, smooth_pos(-h - R, width)
 
     def edges(self, x_v, P_A, P_B, Ps, Pr, oil) -> EdgeFlows:
-        """Flows, slit areas and pressure drops of the four edges at spool position ``x_v`` [m]."""
+        """Flows, slit areas ``w gap`` (a covered edge keeps ``w c_r``; they set the steady flow
+        force) and pressure drops of the four edges at spool position ``x_v`` [m]."""
         drops = (Ps - P_A, P_A - Pr, Ps - P_B, P_B - Pr)
         cdw = self.Cd * self.w
         Q, A = [], []
