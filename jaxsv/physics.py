@@ -17,6 +17,7 @@ __all__ = [
     "smooth_sign",
     "orifice_flow",
     "laminar_gap_flow",
+    "resistance_flow",
     "smooth_stop_force",
     "coulomb_friction",
     "stribeck_friction",
@@ -86,6 +87,30 @@ def laminar_gap_flow(width, clearance, length, dp, mu):
         mu: dynamic viscosity [Pa s].
     """
     return width * clearance**3 * dp / (12.0 * mu * length)
+
+
+def resistance_flow(r_laminar, r_turbulent, dp, r_series=0.0):
+    """Flow [m^3/s] through an orifice of laminar resistance ``r_laminar`` and turbulent
+    resistance ``r_turbulent``, blended as :func:`orifice_flow` (the Simscape transition law,
+    written in resistances), in series with a laminar resistance ``r_series`` (a sealing land)::
+
+        Q = dp / (r_series + (r_laminar^4 + r_turbulent^2 dp^2)^(1/4))
+
+    The orifice alone: laminar ``dp / r_laminar`` near zero drop, turbulent ``sign(dp)
+    sqrt(|dp| / r_turbulent)`` (Merritt ch. 3) far from it, to ``O((r_laminar^2 / (r_turbulent
+    dp))^2)``; :func:`orifice_flow` is it with ``r_turbulent = rho / (2 (cd A)^2)``,
+    ``r_laminar = Re_cr mu / (2 cd^2 A D_h)``. In series the orifice's secant resistance is
+    taken at the whole drop: exact when the flow is laminar (resistances add) or when either
+    part dominates. Smooth; slope ``1 / (r_series + r_laminar)`` at ``dp = 0``.
+
+    Args:
+        r_laminar: the orifice's linear resistance [Pa s/m^3], > 0.
+        r_turbulent: its quadratic resistance [Pa s^2/m^6], >= 0.
+        dp: pressure drop, upstream minus downstream [Pa].
+        r_series: laminar resistance in series [Pa s/m^3], >= 0.
+    """
+    x = r_turbulent * dp / (r_laminar * r_laminar)
+    return dp / (r_series + r_laminar * (1.0 + x * x) ** 0.25)
 
 
 def smooth_stop_force(x, v, x_max, stiffness, damping, width):
