@@ -132,6 +132,7 @@ def test_quasi_static_fit_recovers_friction_lag_and_gain(quasi_static_fit, capsy
     assert float(fitted.spool.F_coulomb) == pytest.approx(report["parameters"]["spool.F_coulomb"]["estimate"], rel=1e-6)
 
 
+@pytest.mark.extended  # a second fit (the bias shown); the default run checks the quasi-static fit itself
 def test_a_steady_state_fit_of_the_same_file_loses_the_pressure_gain(made_sweep, quasi_static_fit, tmp_path):
     """Issue 15 item 8: steady states through both branches of a loop wider than the pressure
     curve's steep null region: the fit flattens the curve (the gain through M0 falls by a third

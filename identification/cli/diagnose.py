@@ -174,7 +174,7 @@ def run_diagnose(a) -> int:
     baseline = _baseline(a, system, drive, const)
     calibrate = None if a.calibrate is None else [n.strip() for n in a.calibrate.split(",") if n.strip()]
     say(f"diagnosing {len(experiments)} experiment(s), {sum(e.size for e in experiments)} residuals; compiling the batched "
-        "fits takes one to two minutes before the ranking")
+        "fits takes 30-60 s before the ranking")
     try:
         d = diagnose(system, params, experiments, faults=faults, pairs=a.pairs, nuisance=nuisance, criterion=a.criterion,
                      priors=None if a.priors == "uniform" else a.priors, exposure_hours=a.exposure_hours,
