@@ -58,8 +58,10 @@ def at_conditions(p, temperature_C, pressure_MPa):
 ])
 def test_the_right_fault_ranks_first_with_its_magnitude_in_the_interval(moog31, valve, fault, magnitude, conditions):
     truth = jaxsv.apply_fault(at_conditions(moog31, *conditions), fault, magnitude)
-    d = diagnose(valve, moog31, [bench_run(valve, truth, seed=1)], faults=FAULTS, nuisance=ENVELOPE)
-    assert d.best.name == fault, d.report()
+    # max_iterations: the 30 % clog's search needs ~45 trust-region iterations (the default 40 stops
+    # it short, and its report says "maximum number of iterations")
+    d = diagnose(valve, moog31, [bench_run(valve, truth, seed=1)], faults=FAULTS, nuisance=ENVELOPE, max_iterations=80)
+    assert d.best.name == fault and d.best.converged, d.report()
     est = d.best.estimates[0]
     # 99 %: four cases each covered at 95 % would all be covered only 81 % of the time
     assert abs(est.magnitude - magnitude) <= 2.576 * est.std_error, est.text()

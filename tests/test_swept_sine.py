@@ -92,7 +92,7 @@ def test_vmapped_batch_equals_python_loop(ol, p, sweep):
         one = stepped_sine(ol, p, jnp.array([f]), AMPS[pick], input="current", output="x_v", amplitudes="vmap")
         assert one.gain.shape == (2, 1) and bool(np.all(one.ok))
         got, ref = np.asarray(one.gain[:, 0]), np.asarray(sweep.gain[pick, i])
-        np.testing.assert_allclose(np.abs(got / ref - 1.0), 0.0, atol=1e-7, err_msg=f"{f} Hz")
+        np.testing.assert_allclose(np.abs(got / ref - 1.0), 0.0, atol=3e-7, err_msg=f"{f} Hz")  # adaptive steps differ
         np.testing.assert_allclose(np.asarray(one.thd[:, 0]), np.asarray(sweep.thd[pick, i]), rtol=1e-5, atol=1e-9)
 
 
@@ -193,6 +193,7 @@ def test_closed_loop_small_signal_and_bench_level(cl_pair):
     dph = np.asarray(r.phase_deg - lin.phase_deg[None, :])
     assert np.max(np.abs(dmag[0])) < TOL_DB and np.max(np.abs(dph[0])) < TOL_DEG, (dmag[0], dph[0])
     assert lin.phase_deg[-1] < -150.0  # the band reaches the loop's phase crossover
-    # at seed 001's 15 mV the spool leaves its null region (critical-centre flow gain differs
-    # from the null linearisation's), so the loop measured on the bench is not the null Bode
-    assert np.max(np.abs(dmag[1])) > 1.0 and float(np.max(r.thd[1])) > 10 * float(np.max(r.thd[0]))
+    # at seed 001's 15 mV the spool leaves its null region (the rounded edges' null flow gain
+    # differs from the open ports'), so the loop measured on the bench is not the null Bode: tens
+    # of times the small-signal tolerance (0.38 dB with moog31's physical null region)
+    assert np.max(np.abs(dmag[1])) > 20 * TOL_DB and float(np.max(r.thd[1])) > 10 * float(np.max(r.thd[0]))
