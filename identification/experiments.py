@@ -135,6 +135,10 @@ class TimeDomain(eqx.Module):
             outputs: bench quantities to fit (default: every recognised output column).
             noise: bench quantity -> noise standard deviation (SI) (default: estimated from the
                 data's sample-to-sample differences, see :func:`noise_from_differences`).
+
+        Only the samples of ``history.keep`` are compared (a time window: the model starts
+        from the steady state at the first one's command, and is driven through any gap by the
+        recorded command).
         """
         sig = history.signals
         if inputs is None:
@@ -159,8 +163,9 @@ class TimeDomain(eqx.Module):
         if not outputs:
             raise ValueError(f"{history.source}: no measured output to fit (columns {sorted(sig)})")
         noise = dict(noise or {})
-        t = jnp.asarray(history.time)
-        meas = {OUTPUT_OF[q]: jnp.asarray(sig[q]) for q in outputs}
+        keep = np.ones(len(history.time), bool) if history.keep is None else np.asarray(history.keep, bool)
+        t = jnp.asarray(history.time[keep])  # the samples compared; the command stays the whole record's
+        meas = {OUTPUT_OF[q]: jnp.asarray(sig[q][keep]) for q in outputs}
         nz = {OUTPUT_OF[q]: float(noise[q]) if q in noise else noise_from_differences(sig[q]) for q in outputs}
         ins = {ch: Sampled(history.time, sig[q]) for ch, q in inputs.items()}
         return cls(system, ins, t, meas, nz, start, settings, name or f"{history.source} [{history.label}]")

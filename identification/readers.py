@@ -59,6 +59,7 @@ __all__ = [
     "read_time_history",
     "read_frequency_response",
     "read_static_curve",
+    "PointWindow",
     "QUANTITIES",
 ]
 
@@ -724,12 +725,49 @@ def _enough(table: BenchTable, col: BenchColumn, ix, label: str, min_points: int
                              f"in segment {label!r}; {what} needs at least {min_points}")
 
 
+def _enough_left(table: BenchTable, col: BenchColumn, ix, n_run: int, label: str, min_points: int, what: str, select):
+    if select and len(ix) < min_points:
+        raise BenchDataError(f"{table.path}: {col.header!r}, segment {label!r}: {len(ix)} of {n_run} points are left by "
+                             f"{', '.join(map(str, select))}; {what} needs at least {min_points}")
+
+
 def _increasing(table: BenchTable, col: BenchColumn, ix, v, advice: str):
     back = np.flatnonzero(np.diff(v) <= 0)
     if back.size:
         j = back[0] + 1
         raise BenchDataError(f"{table.where(col, int(ix[j]))}: {col.quantity} does not increase ({v[j]:g} {col.si_unit} after "
                              f"{v[j - 1]:g} {col.si_unit}); {advice}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PointWindow:
+    """A choice of points by the value of one quantity: rows whose ``quantity`` lies within
+    ``[lo, hi]`` (SI; either end may be infinite) are kept (``keep``: a range) or left out (an
+    exclusion). ``option`` is how the user wrote it, for messages (``--range current=-20mA:20mA``).
+    A cell without a value is never left out by a window: the readers' own checks report it."""
+
+    quantity: str
+    lo: float
+    hi: float
+    keep: bool = True
+    option: str = ""
+
+    def __str__(self) -> str:
+        return self.option or f"{self.quantity} {'in' if self.keep else 'outside'} [{self.lo:g}, {self.hi:g}]"
+
+
+def _selected(table: BenchTable, ix, plot, select) -> np.ndarray:
+    """The rows ``ix`` of a run that every window of ``select`` lets through (all rows of a
+    window's quantity, a blank cell included, when it has no such column: an error)."""
+    keep = np.ones(len(ix), dtype=bool)
+    for w in select:
+        col = table.by_quantity(w.quantity, plot)
+        if col is None:
+            raise BenchDataError(f"{table.path}: {w}: the file has no {w.quantity.replace('_', ' ')} column to choose points by")
+        v = col.values[ix]
+        inside = (v >= w.lo) & (v <= w.hi)
+        keep &= (inside if w.keep else ~inside) | ~np.isfinite(v)
+    return np.asarray(ix)[keep]
 
 
 @dataclasses.dataclass
@@ -740,6 +778,7 @@ class TimeHistory:
     signals: dict
     label: str
     source: str
+    keep: np.ndarray | None = None  # bool per sample: the samples compared with the model (None: all)
 
 
 @dataclasses.dataclass
@@ -758,6 +797,7 @@ class FrequencyResponseData:
     relative: bool
     label: str
     source: str
+    left_out: int = 0  # points of the sweep left out by the point windows it was read with
 
     @property
     def complex(self):
@@ -776,6 +816,7 @@ class StaticCurve:
     label: str
     source: str
     y_resolution: np.ndarray | None = None  # SI value of one unit of each y cell's last printed digit
+    left_out: int = 0  # points of the run left out by the point windows it was read with
 
     def noise_estimate(self) -> np.ndarray:
         """Per-point noise standard deviation of ``y`` [SI] for a file that does not give one:
@@ -790,9 +831,11 @@ class StaticCurve:
         return np.sqrt(white**2 + np.square(quantum)) * np.ones_like(self.y)
 
 
-def read_time_history(path, *, units=None, columns=None, min_points: int = 10) -> list[TimeHistory]:
+def read_time_history(path, *, units=None, columns=None, min_points: int = 10, select=()) -> list[TimeHistory]:
     """Time histories (one per segment); needs a time column (strictly increasing in each
-    segment) and at least one other recognised signal; every recognised column must be filled."""
+    segment) and at least one other recognised signal; every recognised column must be filled.
+    ``select`` (:class:`PointWindow` of ``time``) marks the samples to compare (``keep``); the
+    whole record stays, as the command the model is driven with."""
     t = path if isinstance(path, BenchTable) else read_table(path, units=units, columns=columns)
     tc = t.require("time", "a time history")
     others = [c for c in t.columns.values() if c.quantity not in (None, "time", "sweep")]
@@ -805,13 +848,26 @@ def read_time_history(path, *, units=None, columns=None, min_points: int = 10) -
         time = _finite(t, tc, ix)
         _enough(t, tc, ix, lab, min_points, "a time history")
         _increasing(t, tc, ix, time, "sort the rows, or separate the runs with a blank line")
-        out.append(TimeHistory(time, {c.quantity: _finite(t, c, ix) for c in others if plot is None or c.plot == plot}, lab, t.path))
+        keep = None
+        if select:
+            bad = [str(w) for w in select if w.quantity != "time"]
+            if bad:
+                raise BenchDataError(f"{t.path}: {bad[0]}: points of a time history are chosen by time windows only "
+                                     "(the command between them drives the model)")
+            keep = np.isin(ix, _selected(t, ix, plot, select))
+            if keep.sum() < min_points:
+                raise BenchDataError(f"{t.path}: segment {lab!r}: {int(keep.sum())} of {len(ix)} samples are left by "
+                                     f"{', '.join(map(str, select))}; a time history needs at least {min_points}")
+        out.append(TimeHistory(time, {c.quantity: _finite(t, c, ix) for c in others if plot is None or c.plot == plot}, lab, t.path,
+                               keep))
     return out
 
 
-def read_frequency_response(path, *, units=None, columns=None, min_points: int = 3) -> list[FrequencyResponseData]:
+def read_frequency_response(path, *, units=None, columns=None, min_points: int = 3, select=()) -> list[FrequencyResponseData]:
     """Frequency responses (one per sweep); frequency strictly increasing or strictly
-    decreasing in each sweep, magnitude in dB or as a ratio, phase in deg/rad."""
+    decreasing in each sweep, magnitude in dB or as a ratio, phase in deg/rad; only the points
+    that the windows ``select`` (:class:`PointWindow`: a frequency band, a coherence floor) let
+    through."""
     t = path if isinstance(path, BenchTable) else read_table(path, units=units, columns=columns)
     fc = t.require("frequency", "a frequency response")
     mc = t.require("magnitude", "a frequency response")
@@ -819,6 +875,9 @@ def read_frequency_response(path, *, units=None, columns=None, min_points: int =
     cc, ac = t.by_quantity("coherence"), t.by_quantity("amplitude")
     out = []
     for lab, ix in zip(t.segment_labels, t.segments):
+        n_run = len(ix)
+        ix = _selected(t, ix, None, select)
+        _enough_left(t, fc, ix, n_run, lab, min_points, "a frequency response", select)
         f = _finite(t, fc, ix)
         _enough(t, fc, ix, lab, min_points, "a frequency response")
         if len(f) > 1 and f[1] < f[0]:  # a downward sweep
@@ -844,14 +903,16 @@ def read_frequency_response(path, *, units=None, columns=None, min_points: int =
         amp = None
         if ac is not None and np.isfinite(ac.values[ix]).any():
             amp = float(np.median(ac.values[ix][np.isfinite(ac.values[ix])]))
-        out.append(FrequencyResponseData(f, ratio, _finite(t, pc, ix), coh, amp, relative, lab, t.path))
+        out.append(FrequencyResponseData(f, ratio, _finite(t, pc, ix), coh, amp, relative, lab, t.path, n_run - len(ix)))
     return out
 
 
-def read_static_curve(path, *, x: str = "current", y: str = "flow", units=None, columns=None, min_points: int = 5) -> list[StaticCurve]:
+def read_static_curve(path, *, x: str = "current", y: str = "flow", units=None, columns=None, min_points: int = 5,
+                      select=()) -> list[StaticCurve]:
     """A static curve ``y(x)`` (e.g. current -> flow, current -> load pressure, current ->
     leakage, load pressure -> flow), one per segment; x need not be monotonic (a bench runs up
-    and down)."""
+    and down). Only the points that the windows ``select`` (:class:`PointWindow`) let through:
+    a current range that leaves out a clipped plateau, a pressure window, an outlier."""
     for q in (x, y):
         if q not in QUANTITIES:
             raise BenchDataError(f"unknown quantity {q!r} for a static curve; quantities are {', '.join(QUANTITIES)}")
@@ -861,9 +922,13 @@ def read_static_curve(path, *, x: str = "current", y: str = "flow", units=None, 
     out = []
     for lab, ix, plot in t.runs((x, y)):
         xc, yc = t.require(x, what, plot), t.require(y, what, plot)
+        n_run = len(ix)
+        ix = _selected(t, ix, plot, select)
+        _enough_left(t, xc, ix, n_run, lab, min_points, "a static curve", select)
         xv = _finite(t, xc, ix)
         _enough(t, xc, ix, lab, min_points, "a static curve")
-        out.append(StaticCurve(x, xv, y, _finite(t, yc, ix), lab, t.path, None if yc.resolution is None else yc.resolution[ix]))
+        out.append(StaticCurve(x, xv, y, _finite(t, yc, ix), lab, t.path, None if yc.resolution is None else yc.resolution[ix],
+                               n_run - len(ix)))
     return out
 
 

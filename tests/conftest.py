@@ -8,6 +8,7 @@ makes (another parameter value, another family whose own files test the same thi
 statistical draw). The default run stays inside CI's 15 minutes on 2 cores; run ``--extended``
 before a release or after touching what such a test guards (~20 minutes)."""
 
+import gc
 import os
 
 os.environ["JAXSV_COMPILATION_CACHE"] = "off"
@@ -20,6 +21,19 @@ import jax.numpy as jnp  # noqa: E402
 import pytest  # noqa: E402
 
 import jaxsv  # noqa: E402
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Free each test file's compiled programs when it ends. Every XLA:CPU executable holds a
+    few memory mappings of JIT code, and a worker that kept the whole suite's (56,600 mappings
+    seen near the end of a default run) reaches the kernel's ``vm.max_map_count`` of 65,530:
+    LLVM's next code allocation fails and the worker dies in ``backend_compile_and_load``
+    with a segmentation fault. ``jax.clear_caches`` drops them (300 small programs: 970
+    mappings, all returned)."""
+    yield
+    jax.clear_caches()
+    gc.collect()
 
 
 @pytest.fixture(scope="session")

@@ -103,3 +103,63 @@ def test_inspect_shows_the_plots_and_what_each_use_reads(labview, capsys):
     out = capsys.readouterr().out
     assert "LabVIEW plots 0, 1" in out and "read in A, the unit of that notation" in out
     assert "reads as: static curve current -> flow (2 runs: Plot 0 (6 points), Plot 1 (5 points))" in out
+
+
+def test_point_windows_choose_the_points_of_each_plot_and_never_hide_a_bad_cell(labview):
+    from identification.readers import PointWindow
+
+    plateau = PointWindow("current", -25e-3, 25e-3)  # the clipped 25.1 mA point of plot 0 left out
+    curves = read_static_curve(labview, min_points=3, select=[plateau])
+    assert [c.x.size for c in curves] == [4, 5] and [c.left_out for c in curves] == [2, 0]
+    np.testing.assert_allclose(curves[0].x, [-12.5e-3, 0.0, 12.5e-3, 25.0e-3])
+    # an exclusion leaves out its window (both ends included); ranges and exclusions combine
+    null = PointWindow("flow", -0.05 * GPM, 0.05 * GPM, keep=False)
+    c = read_static_curve(labview, min_points=3, select=[plateau, null])[1]
+    np.testing.assert_allclose(c.x, [-20e-3, -10e-3, 10e-3, 20e-3]) and c.left_out == 1
+    # a blank cell is not chosen away: the reader still names it
+    bad = labview.with_name("gap.txt")
+    bad.write_text(LABVIEW.replace("0\t0.00\n", "0\t\n"))
+    with pytest.raises(BenchDataError, match=r"row 4, column 4 'Flow \(GPM\) - Plot 1': no value"):
+        read_static_curve(bad, min_points=3, select=[null])
+    # too few points left, and a window on a column the file lacks, are errors that say so
+    with pytest.raises(BenchDataError, match=r"2 of 6 points are left by --range current=0:13mA; a static curve needs at least 3"):
+        read_static_curve(labview, min_points=3, select=[PointWindow("current", 0.0, 13e-3, option="--range current=0:13mA")])
+    with pytest.raises(BenchDataError, match="the file has no spool position column to choose points by"):
+        read_static_curve(labview, min_points=3, select=[PointWindow("spool_position", 0.0, 1.0)])
+
+
+def test_a_time_window_marks_the_samples_compared_and_keeps_the_command(tmp_path):
+    from identification.experiments import TimeDomain
+    from identification.readers import PointWindow
+    from jaxsv.family import get_family
+
+    p = tmp_path / "step.csv"
+    t = np.arange(20) * 1e-3
+    p.write_text("time (s),current (mA),spool position (um)\n"
+                 + "".join(f"{a:.4g},{4.0 * (a >= 5e-3):g},{b:g}\n" for a, b in zip(t, np.arange(20.0))))
+    glitch = PointWindow("time", 8e-3, 9e-3, keep=False)
+    h, = read_time_history(p, select=[PointWindow("time", 2e-3, np.inf), glitch])
+    assert h.time.size == 20 and h.keep.sum() == 16 and not h.keep[[0, 1, 8, 9]].any()
+    import jaxsv
+
+    system = get_family(jaxsv.load_params("moog31")).bench_systems()[0]  # no-load ports
+    e = TimeDomain.from_history(system, h, noise={"spool_position": 1e-7})
+    np.testing.assert_allclose(e.times, t[h.keep]) and e.size == 16
+    np.testing.assert_allclose(e.measured["x_v"], np.arange(20.0)[h.keep] * 1e-6)
+    assert float(e.inputs["current"](8.5e-3)) == pytest.approx(4e-3)  # the command through the gap is the record's
+    with pytest.raises(BenchDataError, match="points of a time history are chosen by time windows only"):
+        read_time_history(p, select=[PointWindow("current", 0.0, 1.0)])
+
+
+@pytest.mark.parametrize("option, refusal", [
+    ("--range=current=-20:20mA", "'-20' is without unit, but current is in A: e.g. current=1mA:"),
+    ("--range=current=20mA:-20mA", "the window is empty (LO must be below HI)"),
+    ("--exclude=currant=1mA:2mA", "unknown quantity 'currant'"),
+    ("--range=flow=1bar:", "'1bar' is in Pa, but flow is in m^3/s"),
+    ("--range=current", "write QUANTITY=LO:HI"),
+    ("--range=current=:", "write LO:HI with units, either end may be empty"),
+])
+def test_point_options_refuse_what_they_cannot_read(labview, tmp_path, capsys, option, refusal):
+    status = cli.main(["fit", str(labview), "--kind", "static", "--free", "ports.w", option, "--out", str(tmp_path / "o")])
+    assert status == 2 and refusal in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

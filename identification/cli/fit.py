@@ -57,8 +57,12 @@ static files, one set-up each (FILE@KEY=VALUE,KEY=VALUE; every key optional):
                    in the report, with its interval; not in fitted.toml)
   polarity=P       as-read, reversed, or auto (the sign of Y that fits better at the start, said
                    in the report) [as-read]
+  range=LO:HI      use only the points whose X (as read) lies within LO..HI, with units, either end
+                   may be empty: flow.csv@range=-24mA:24mA leaves out a clipped plateau
+  exclude=LO:HI    leave out the points whose X lies within LO..HI: dp.csv@exclude=:300psi
   A valve pressure drop is P_s - P_r - |P_L|, the load pressure taking the current's sign.
-  Options for all files: --curve, --ports, --tare QUANTITY=fit, --invert QUANTITY[=auto].
+  Options for all files: --curve, --ports, --tare QUANTITY=fit, --invert QUANTITY[=auto],
+  --range and --exclude (on any column of each file: --exclude leakage=2L/min:).
   Geometry that must fit together (a port no wider than the spool circumference, orifices
   below the nozzle bore) is enforced while fitting; the report says when it binds.
 
@@ -131,6 +135,13 @@ def add_data_options(p) -> None:
     p.add_argument("--invert", action="append", default=[], metavar="QUANTITY[=auto]",
                    help="reverse the sign of a quantity's column (a bench wired with the other polarity), e.g. --invert flow; "
                         "static fits: --invert flow=auto chooses each file's sign by the better fit")
+    p.add_argument("--range", action="append", default=[], metavar="QUANTITY=LO:HI",
+                   help="use only the points whose QUANTITY lies within LO..HI, with units (either end may be left "
+                        "empty): --range current=-20mA:20mA (a clipped plateau left out), --range frequency=:200Hz, "
+                        "--range coherence=0.9:, --range time=0.1s:0.4s (a time history: the samples compared)")
+    p.add_argument("--exclude", action="append", default=[], metavar="QUANTITY=LO:HI",
+                   help="leave out the points whose QUANTITY lies within LO..HI (repeatable): --exclude current=24mA:26mA, "
+                        "--exclude time=52ms:53ms (a glitch; the model is still driven through it)")
     p.add_argument("--tare", action="append", default=[], metavar="QUANTITY=VALUE|fit",
                    help="subtract a sensor offset from a quantity's column, with its unit: --tare flow=0.2L/min; "
                         "static fits: --tare flow=fit fits one offset per file")
@@ -168,6 +179,48 @@ def check_noise(items) -> dict:
         if not value > 0:
             raise InputError(f"--noise {q}={text}: the noise level must be > 0")
         out[q] = (value, si)
+    return out
+
+
+def point_window(quantity: str, text: str, keep: bool, option: str):
+    """``("current", "-20mA:20mA", True, ...)`` -> a :class:`identification.readers.PointWindow`
+    in SI, refusing an unknown quantity, a missing or wrong unit and an empty window."""
+    from ..readers import QUANTITIES, PointWindow
+
+    if quantity not in QUANTITIES:
+        raise InputError(f"{option}: unknown quantity {quantity!r}; quantities are {', '.join(QUANTITIES)}")
+    want = QUANTITIES[quantity][0]
+    lo_text, colon, hi_text = text.partition(":")
+    if not colon or not (lo_text.strip() or hi_text.strip()):
+        raise InputError(f"{option}: write LO:HI with units, either end may be empty, e.g. {quantity}=:{_example(want)}")
+    ends = []
+    for end, default in ((lo_text.strip(), -float("inf")), (hi_text.strip(), float("inf"))):
+        if not end:
+            ends.append(default)
+            continue
+        value, unit = parse_value(end, option)
+        if unit != want and not (want == "1" and unit == ""):
+            raise InputError(f"{option}: {end!r} is {'without unit' if not unit else f'in {unit}'}, but {quantity} is in "
+                             f"{want}: e.g. {quantity}={_example(want)}:")
+        ends.append(value)
+    if not ends[0] < ends[1]:
+        raise InputError(f"{option}: the window is empty (LO must be below HI)")
+    return PointWindow(quantity, ends[0], ends[1], keep, option)
+
+
+def _example(si: str) -> str:
+    return "1" + _NOISE_EXAMPLE.get(si, si) if si != "1" else "0.9"
+
+
+def point_windows(a) -> list:
+    """The windows of ``--range`` and ``--exclude`` (:func:`point_window`)."""
+    out = []
+    for flag, keep in (("range", True), ("exclude", False)):
+        for text in getattr(a, flag, []):
+            q, eq, window = (w.strip() for w in text.partition("="))
+            if not eq:
+                raise InputError(f"--{flag} {text!r}: write QUANTITY=LO:HI, e.g. current=-20mA:20mA")
+            out.append(point_window(q, window, keep, f"--{flag} {text}"))
     return out
 
 
@@ -233,12 +286,19 @@ def build_experiments(a, system, drive, const, params=None) -> tuple[list, bool]
     if getattr(a, "sensor_lag", None) and a.kind != "quasi-static":
         raise InputError(f"--sensor-lag: only with --kind quasi-static (not {a.kind})")
     kw = {"units": pairs(a.unit, "unit", last=True), "columns": pairs(a.column, "column")}
+    select = point_windows(a)
+    if select and a.kind == "quasi-static":
+        raise InputError("--range/--exclude: a quasi-static sweep is fitted as recorded, every cycle through its sensor lag; "
+                         "cut the file to the cycles wanted")
     adjust = _adjustments(a)
     experiments, known = [], True
     for path in a.data:
         if a.kind == "step":
             quantity_of = {v: k for k, v in OUTPUT_OF.items()}
-            for h in read_time_history(path, **kw):
+            for h in read_time_history(path, select=select, **kw):
+                if h.keep is not None:
+                    say(f"{Path(path).name} [{h.label}]: {int(h.keep.sum())} of {h.keep.size} samples compared "
+                        f"({', '.join(map(str, select))})")
                 h.signals = {q: adjust(q, v) for q, v in h.signals.items()}
                 e = TimeDomain.from_history(system, h, noise={q: v for q, (v, _) in noise.items()})
                 known &= all(quantity_of[k] in noise for k in e.measured)
@@ -252,7 +312,8 @@ def build_experiments(a, system, drive, const, params=None) -> tuple[list, bool]
             ph = noise.get("phase", (np.deg2rad(0.5), "rad"))[0]
             known &= "magnitude" in noise and "phase" in noise
             used |= {"magnitude", "phase"}
-            for d in read_frequency_response(path, **kw):
+            for d in read_frequency_response(path, select=select, **kw):
+                _say_left_out(path, d, select)
                 if a.kind == "sweep" and d.amplitude is None:
                     raise InputError(f"{path} [{d.label}]: --kind sweep needs an amplitude column (the input amplitude of "
                                      "each sweep); use --kind bode to compare with the linearised model")
@@ -278,7 +339,7 @@ def build_experiments(a, system, drive, const, params=None) -> tuple[list, bool]
             used |= {quantity_of[e.output] for e in found}
             experiments += found
         else:
-            for e, q in static_experiments(a, path, noise, kw, (system, drive, const) if a.ports else None, params):
+            for e, q in static_experiments(a, path, noise, kw, (system, drive, const) if a.ports else None, params, select):
                 known &= q in noise
                 used.add(q)
                 experiments.append(e)
@@ -288,7 +349,12 @@ def build_experiments(a, system, drive, const, params=None) -> tuple[list, bool]
     return experiments, known
 
 
-_FILE_KEYS = ("curve", "ports", "current", "tare", "polarity")
+def _say_left_out(path, run, select) -> None:
+    if run.left_out:
+        say(f"{Path(path).name} [{run.label}]: {run.left_out} point(s) left out ({', '.join(map(str, select))})")
+
+
+_FILE_KEYS = ("curve", "ports", "current", "tare", "polarity", "range", "exclude")
 _PRESSURE_AXES = ("load_pressure", "valve_pressure_drop")  # curves against pressure at a fixed current
 
 
@@ -361,11 +427,12 @@ def _fixed_drive(table, path, setup, drive, x, run) -> float:
                      "(or a current column holding one setting)")
 
 
-def static_experiments(a, spec, noise, kw, given=None, params=None) -> list:
+def static_experiments(a, spec, noise, kw, given=None, params=None, select=()) -> list:
     """``[(StaticCurveExperiment, y quantity)]`` of one static file ``FILE[@KEY=VALUE,...]``
     (:func:`file_setup`), one per run: its curve, its ports (``given``: the ``(system, drive,
     constant inputs)`` of the command's --ports, unless the file names its own), its fixed
-    current, tare and polarity."""
+    current, tare, polarity and the points used (``select``, the command's windows, and the
+    file's own ``range=``/``exclude=`` on the curve's x)."""
     import jax.numpy as jnp
     import numpy as np
 
@@ -410,7 +477,10 @@ def static_experiments(a, spec, noise, kw, given=None, params=None) -> list:
     params = params if params is not None else load_params(a.params)
     out = []
     name = Path(path).name
-    for c in read_static_curve(table, x=x, y=y, **kw):
+    select = [*select, *(point_window(x, setup[k], k == "range", f"{path}@{k}={setup[k]}")
+                         for k in ("range", "exclude") if k in setup)]
+    for c in read_static_curve(table, x=x, y=y, select=select, **kw):
+        _say_left_out(path, c, select)
         xs, ys = adjust(x, c.x), adjust(y, c.y)
         inputs, sweep = dict(const), drive
         if x in _PRESSURE_AXES:
