@@ -315,8 +315,10 @@ class FitResult:
                 v, unit = to_display(q, sigma, si)
                 lo, hi = float(np.min(v)), float(np.max(v))
                 rng = f"{lo:.4g} {unit}" if np.isclose(lo, hi, rtol=1e-9) else f"{lo:.4g} to {hi:.4g} {unit} (per point)"
-                out.append(f"noise of {q} in {name}: {rng}" + ("" if self.noise_known else
-                           "; not given: the intervals are scaled by the residual (give --noise for true ones)"))
+                out.append(f"noise of {q} in {name}: {rng}")
+        if not self.noise_known:
+            out.append("the noise of some data is an estimate, not given: the intervals are scaled by the residual "
+                       "(give --noise for every measured quantity for true ones)")
         out += ["", self.table(), ""]
         if len(self.free.names) > 1:
             pairs = [(abs(self.correlation[i, j]), i, j) for i in range(len(self.free.names)) for j in range(i)]

@@ -163,3 +163,22 @@ def test_point_options_refuse_what_they_cannot_read(labview, tmp_path, capsys, o
     status = cli.main(["fit", str(labview), "--kind", "static", "--free", "ports.w", option, "--out", str(tmp_path / "o")])
     assert status == 2 and refusal in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_command_lines_windows_reach_every_file_of_a_static_fit(tmp_path):
+    """``--range``/``--exclude`` and a file's own ``range=`` build the experiments of only the
+    points chosen (the experiments a fit of this command line would compare)."""
+    from identification.cli.fit import build_experiments
+    from jaxsv.cli import _parser
+    from jaxsv.cli.common import build_system
+
+    flow, leak = tmp_path / "flow.csv", tmp_path / "leakage.csv"
+    flow.write_text("current (mA),flow (L/min)\n" + "".join(f"{i},{0.4 * i}\n" for i in range(-20, 21, 2)))
+    leak.write_text("current (mA),internal leakage (L/min)\n" + "".join(f"{i},{0.5 + 0.01 * abs(i)}\n" for i in range(-10, 11)))
+    args = _parser()[0].parse_args(["fit", f"{flow}@range=-15mA:15mA", str(leak), "--kind", "static", "--free", "ports.w",
+                                    "--range", "current=-8mA:", "--exclude", "current=-1mA:1mA"])
+    system, drive, _, const = build_system(args)
+    experiments, _ = build_experiments(args, system, drive, const)
+    kept = {e.name: np.round(np.asarray(e.x) * 1e3, 9) for e in experiments}
+    np.testing.assert_allclose(kept["flow.csv [1]"], [-8, -6, -4, -2, 2, 4, 6, 8, 10, 12, 14])
+    np.testing.assert_allclose(kept["leakage.csv [1]"], [i for i in range(-8, 11) if abs(i) > 1])

@@ -1,13 +1,15 @@
 """The identification loop on the command line: ``jaxsv example-data`` then ``jaxsv fit`` (the
 README's main job), its files, and its refusals."""
 
+import contextlib
+import io
 import json
 
 import numpy as np
 import pytest
 
 import jaxsv
-from identification.examples import BENCH_DEVIATIONS, EXAMPLE_FILES
+from identification.examples import BENCH_DEVIATIONS, EXAMPLE_FILES, SERVICE_FAULT
 from jaxsv import cli
 
 pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
@@ -36,11 +38,21 @@ def test_example_data_files_and_no_overwrite(bench, capsys):
     assert float(truth.feedback_spring.Kf) == pytest.approx(2500.0 * BENCH_DEVIATIONS["feedback_spring.Kf"])
 
 
-def test_fit_of_the_example_step_recovers_the_bench_valve(bench, tmp_path, capsys):
-    out = tmp_path / "fit"
-    rc = run("fit", bench / "step.csv", "--free", FREE, "--noise", "spool_position=0.3um", "--noise", "flow=0.05L/min",
-             "--out", out, "--quiet")
-    printed, err = capsys.readouterr()
+NOISE = ["--noise", "spool_position=0.3um", "--noise", "flow=0.05L/min"]
+
+
+@pytest.fixture(scope="module")
+def step_fit(bench, tmp_path_factory):
+    """The README's fit of the example step: ``(status, stdout, stderr, out folder)``."""
+    out = tmp_path_factory.mktemp("step") / "fit"
+    printed, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(err):
+        rc = run("fit", bench / "step.csv", "--free", FREE, *NOISE, "--out", out, "--quiet")
+    return rc, printed.getvalue(), err.getvalue(), out
+
+
+def test_fit_of_the_example_step_recovers_the_bench_valve(bench, step_fit, capsys):
+    rc, printed, err, out = step_fit
     assert rc == 0, printed
     assert "compiling" not in err  # --quiet
     assert sorted(p.name for p in out.iterdir()) == ["fit.png", "fitted.toml", "report.json", "report.txt"]
@@ -61,6 +73,28 @@ def test_fit_of_the_example_step_recovers_the_bench_valve(bench, tmp_path, capsy
     before = (out / "report.json").read_bytes()
     assert run("fit", bench / "step.csv", "--free", FREE, "--out", out) == 2
     assert "refusing to overwrite" in capsys.readouterr().err and (out / "report.json").read_bytes() == before
+
+
+def test_diagnose_relative_to_the_fit_carries_its_uncertainty(bench, step_fit, tmp_path, capsys):
+    """The README's workflow (fit the healthy record, diagnose the in-service one against the
+    fitted set): with the fit's covariance carried into the fault's interval, the truth lies
+    inside it (``jaxsv diagnose --baseline`` of a calibrated record: tests/test_diagnosis_cli.py)."""
+    fitted = step_fit[3] / "fitted.toml"
+    out = tmp_path / "diag"
+    rc = run("diagnose", bench / "step_in_service.csv", "--baseline", fitted, *NOISE,
+             "--faults", "nozzle_clog_left,orifice_clog_right,feedback_spring_loss", "--nuisance", "supply.temperature=283:363",
+             "--out", out)
+    printed = capsys.readouterr().out
+    assert rc == 0, printed
+    d = json.loads((out / "diagnosis.json").read_text())
+    best = d["hypotheses"][0]
+    assert d["fault_found"] and best["name"] == SERVICE_FAULT[0], printed
+    lo, hi = best["estimates"][0]["ci95"]
+    assert lo <= SERVICE_FAULT[1] <= hi, printed
+    assert sorted(d["baseline"]["calibrated"]) == sorted(BENCH_DEVIATIONS) and "report.json" in d["baseline"]["how"]
+    assert run("diagnose", bench / "step_in_service.csv", "--baseline", fitted, "--calibrate", "pilot.DN1",
+               "--out", tmp_path / "d2") == 2
+    assert "--calibrate" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

@@ -1,9 +1,10 @@
-"""``jaxsv diagnose --baseline`` end to end on the example data's step records (``step.csv``
-healthy, ``step_in_service.csv`` with the in-service fault at 55 C; made by the same functions
-as ``jaxsv example-data``, without its slow swept-sine file): relative to the as-built valve
-calibrated on the healthy record, and relative to a ``jaxsv fit`` of it (its fitted parameter
-file and report), the true fault ranks first with the truth in its interval; the report file
-records the whole command."""
+"""``jaxsv diagnose --baseline HEALTHY.csv --calibrate ...`` end to end on the example data's
+step records (``step.csv`` healthy, ``step_in_service.csv`` with the in-service fault at 55 C;
+made by the same functions as ``jaxsv example-data``, without its slow swept-sine file):
+relative to the as-built valve calibrated on the healthy record, the true fault ranks first
+with the truth in its interval; the report file records the whole command. Relative to a
+``jaxsv fit`` of the healthy record (its fitted parameter file and report):
+tests/test_cli_fit.py, which shares that fit with the fit's own test."""
 
 import json
 
@@ -61,18 +62,3 @@ def test_diagnose_relative_to_a_calibrated_healthy_record(bench, tmp_path, capsy
     assert "baseline " in printed and "(given)" in printed
     assert run("diagnose", bench / "step_in_service.csv", "--faults", "no_such_fault", "--out", tmp_path / "d2") == 2
     assert "unknown fault 'no_such_fault'" in capsys.readouterr().err
-
-
-def test_diagnose_relative_to_a_fit_carries_its_uncertainty(bench, tmp_path, capsys):
-    """The README's workflow (fit the healthy record, diagnose against the fitted set): with the
-    fit's covariance carried into the fault's interval, the truth lies inside it."""
-    assert run("fit", bench / "step.csv", "--free", FREE, *NOISE, "--out", tmp_path / "fit", "--quiet") == 0
-    out = tmp_path / "diag"
-    rc = run("diagnose", bench / "step_in_service.csv", "--baseline", tmp_path / "fit" / "fitted.toml", *COMMON, "--out", out)
-    printed = capsys.readouterr().out
-    assert rc == 0, printed
-    d = check(out, printed)
-    assert "report.json" in d["baseline"]["how"]
-    assert run("diagnose", bench / "step_in_service.csv", "--baseline", tmp_path / "fit" / "fitted.toml", "--calibrate", "pilot.DN1",
-               "--out", tmp_path / "d2") == 2
-    assert "--calibrate" in capsys.readouterr().err
