@@ -286,6 +286,7 @@ class Hypothesis:
     message: str
     params: object = dataclasses.field(repr=False)
     fitted: int = 0  # magnitudes fitted (a discrete fault's is evaluated, not fitted): the criteria's k
+    residuals: np.ndarray | None = dataclasses.field(default=None, repr=False)  # data residuals as diagnosed, noise-scaled
 
     @property
     def explains(self) -> bool:
@@ -376,6 +377,7 @@ class Diagnosis:
     group: list = dataclasses.field(default_factory=list)
     separating_test: object = None
     misfit: bool = False  # the model (or the baseline's floor) leaves more than the noise: statistics scaled
+    pieces: list = dataclasses.field(default_factory=list, repr=False)  # per experiment (name, size, (offset, gain) or None)
 
     @property
     def best(self) -> Hypothesis:
@@ -385,6 +387,19 @@ class Diagnosis:
     @property
     def fault_found(self) -> bool:
         return bool(self.best.faults)
+
+    def residuals_by_experiment(self, h: Hypothesis) -> dict:
+        """``h``'s noise-scaled residuals ``(model - measured) / noise`` by experiment name: the
+        model's own at ``h.params``, the discrepancy model's offsets put back (its residuals
+        relative to the healthy record's are ``(r - offset) * gain``). Empty where unknown."""
+        if h.residuals is None or sum(n for _, n, _ in self.pieces) != np.size(h.residuals):
+            return {}
+        out, k = {}, 0
+        for name, n, rel in self.pieces:
+            r = np.asarray(h.residuals[k:k + n])
+            out[name] = r if rel is None else r / np.asarray(rel[1]) + np.asarray(rel[0])
+            k += n
+        return out
 
     def get(self, name: str) -> Hypothesis:
         for h in self.hypotheses:
@@ -581,7 +596,7 @@ def _hypothesis(model, b, k, idx, n_data, params):
     total = chi2 + prior if finite else math.inf
     name = " + ".join(names) if names else "no fault"
     return Hypothesis(name, tuple(names), ests, nuis, chi2, prior, n_data, total + 2 * d, total + d * math.log(n_data), 0.0,
-                      bool(b.done[k]) and b.messages[k] in CONVERGED, b.messages[k], p, fitted=d)
+                      bool(b.done[k]) and b.messages[k] in CONVERGED, b.messages[k], p, fitted=d, residuals=np.asarray(R[:n_data]))
 
 
 class _Searched(NamedTuple):
@@ -792,6 +807,8 @@ def diagnose(
             hyps.append(_hypothesis(model, b, k, specs[h][0], n_data, params))
     d = _rank(hyps, criterion, rate, n_data, baseline, offsets is not None, noise_known)
     d.priors, d.iterations = priors or "uniform", iters
+    d.pieces = [(getattr(e, "name", type(e).__name__), e.size, None if offsets is None else offsets[j])
+                for j, e in enumerate(experiments)]
     sensitivities = _healthy_sensitivities(params, names, nuisance, baseline, offsets, z_nuis, sum(len(s) for _, s in groups[0]))
     if d.misfit and len(d.best.faults) == 1:
         # under model error, faults that look alike to this test (their sensitivity directions nearly

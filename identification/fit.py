@@ -697,6 +697,15 @@ def _predicted_reduction(step, g, H):
     return -(np.einsum("sp,sp->s", step, g) + 0.5 * np.einsum("sp,spq,sq->s", step, H, step))
 
 
+_JACOBIAN_AT_TRIALS_UP_TO = 2
+"""Coordinates per row up to which :func:`minimise` evaluates each trial with its Jacobian (one
+compiled program, the Jacobian of an accepted step at hand) rather than the residuals alone and
+then the Jacobian of the accepted rows (two programs): measured on the example's diagnosis
+(15 rows, 1 coordinate each) the second program's compilation (10 s) outweighs the tangent
+solves that rejected trials waste; with a calibrated baseline (7 coordinates) the tangents of
+every trial cost more than the compilation saved (100 s)."""
+
+
 def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int = 50, ftol: float = 1e-10,
              xtol: float = 1e-8, gtol: float = 1e-8, learning_rate: float = 0.05, radius: float | None = None,
              progress=None) -> Minimised:
@@ -739,6 +748,8 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
 
         opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
         opt_state = jax.vmap(opt.init)(jnp.asarray(Zc))
+    # trials with their Jacobian (one compiled program) for few coordinates: _JACOBIAN_AT_TRIALS_UP_TO
+    with_jacobian = method in ("lm", "tr") and p <= _JACOBIAN_AT_TRIALS_UP_TO
     it = 0
     for it in range(1, max_iterations + 1):
         Jf = np.where(done[:, None, None], 0.0, J)  # a stopped row (or one that never started) takes no step
@@ -771,7 +782,10 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
             step = np.asarray(upd)
         step = np.where(done[:, None], 0.0, step)
         Zt = Zc + step
-        Rt = np.asarray(_residuals(obj, jnp.asarray(Zt), aux, jnp.asarray(~done)))
+        if with_jacobian:
+            Rt, Jt = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zt), aux, jnp.asarray(~done)))
+        else:
+            Rt = np.asarray(_residuals(obj, jnp.asarray(Zt), aux, jnp.asarray(~done)))
         ct = np.where(np.all(np.isfinite(Rt), axis=1), 0.5 * np.sum(Rt**2, axis=1), np.inf)
         if method in ("lm", "tr", "gn"):
             pred = _predicted_reduction(step, g, H)
@@ -803,7 +817,8 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
         Zc = np.where(accept[:, None], Zt, Zc)
         cost = np.where(accept, ct, cost)
         if accept.any():
-            Rn, Jn = (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zc), aux, jnp.asarray(accept)))
+            Rn, Jn = (Rt, Jt) if with_jacobian else \
+                (np.asarray(a) for a in _residuals_and_jacobian(obj, jnp.asarray(Zc), aux, jnp.asarray(accept)))
             R = np.where(accept[:, None], Rn, R)
             J = np.where(accept[:, None, None], Jn, J)
         history.append(float(cost[0]))

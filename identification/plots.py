@@ -31,22 +31,34 @@ def _panels(e) -> int:
 
 def _curves(e, params, units_of, residual=None):
     """Per panel of experiment ``e``: ``(x, measured, model, x label, y label, residual)`` in
-    display units, the residual noise-scaled ((model - measured) / noise). A static curve's
-    ``residual`` at ``params``, where given, spares a new solve (the model as the bench reads
-    it, tare included, is the measured value plus residual times noise)."""
+    display units, the residual noise-scaled ((model - measured) / noise). The experiment's
+    ``residual`` vector at ``params`` (as its ``residuals`` returns it), where given, spares a
+    new solve: the model as the bench reads it is the measured value plus residual times noise
+    (a frequency response: the measured one times ``exp(r_mag noise_mag + i r_phase noise_phase)``)."""
     if isinstance(e, TimeDomain):
-        pred, t = e.predict(params), np.asarray(e.times) * 1e3
+        t = np.asarray(e.times) * 1e3
+        if residual is None:
+            pred = {k: np.asarray(v) for k, v in e.predict(params).items()}
+        else:
+            pieces = np.split(np.asarray(residual), np.cumsum([np.size(y) for y in e.measured.values()])[:-1])
+            pred = {k: np.asarray(y) + r * float(e.noise[k]) for (k, y), r in zip(e.measured.items(), pieces)}
         out = []
         for name, y in e.measured.items():
             ym, unit = to_display(name, np.asarray(y), units_of[name])
-            yp, _ = to_display(name, np.asarray(pred[name]), units_of[name])
-            res = (np.asarray(pred[name]) - np.asarray(y)) / float(e.noise[name])
+            yp, _ = to_display(name, pred[name], units_of[name])
+            res = (pred[name] - np.asarray(y)) / float(e.noise[name])
             out.append((t, ym, yp, "time [ms]", f"{LABELS.get(name, name)} [{unit}]", res))
         return out
     if isinstance(e, FrequencyDomain):
-        Hm, Hd = np.asarray(e.model(params)), np.asarray(e.H)
-        if e.relative:
-            Hm, Hd = Hm / Hm[0], Hd / Hd[0]
+        Hd = np.asarray(e.H)
+        if residual is None:
+            Hm = np.asarray(e.model(params))
+            if e.relative:
+                Hm, Hd = Hm / Hm[0], Hd / Hd[0]
+        else:
+            r_mag, r_ph = np.split(np.asarray(residual), 2)
+            Hd = Hd / Hd[0] if e.relative else Hd
+            Hm = Hd * np.exp(r_mag * np.asarray(e.noise_mag) + 1j * r_ph * np.asarray(e.noise_phase))
         f, rho = np.asarray(e.freq_Hz), Hm / Hd
         mag = f"|{e.output}/{e.input}| [dB{' re first point' if e.relative else ', SI'}]"
         return [(f, 20 * np.log10(np.abs(Hd)), 20 * np.log10(np.abs(Hm)), "frequency [Hz]", mag,

@@ -5,8 +5,9 @@ it on for the rest of a worker's tests); tests/test_compile_cache.py tests it on
 Two tiers beyond the fast one (``-m 'not slow'``): the default run, and ``--extended``, which adds
 the tests marked ``extended`` -- heavy variants of a check that a cheaper default test already
 makes (another parameter value, another family whose own files test the same thing, a repeated
-statistical draw). The default run stays inside CI's 15 minutes on 2 cores; run ``--extended``
-before a release or after touching what such a test guards (~20 minutes)."""
+statistical draw). The default run is meant to stay inside 15 minutes on 2 cores and takes
+about 25 at present (README, "Two commands"); run ``--extended`` before a release or after
+touching what such a test guards."""
 
 import gc
 import os

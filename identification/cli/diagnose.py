@@ -186,8 +186,10 @@ def run_diagnose(a) -> int:
     report = d.report(top=a.top)
     paths[0].write_text(f"{command_line(a)}\n\n{report}\n")
     d.save_json(paths[1], overwrite=a.overwrite)
-    plot_fit(d.best.params, experiments, paths[2], overwrite=a.overwrite, start=params,
-             labels=("best explanation", "healthy model"), title=f"best explanation: {d.conclusion()}")
+    healthy = d.get("no fault")  # drawn from the diagnosis' own residuals: no new simulation
+    plot_fit(d.best.params, experiments, paths[2], overwrite=a.overwrite, start=healthy.params,
+             labels=("best explanation", "no fault (normal variation fitted)"), title=f"best explanation: {d.conclusion()}",
+             residuals=(d.residuals_by_experiment(d.best), d.residuals_by_experiment(healthy)))
     print(report)
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0
