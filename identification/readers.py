@@ -757,8 +757,9 @@ class PointWindow:
 
 
 def _selected(table: BenchTable, ix, plot, select) -> np.ndarray:
-    """The rows ``ix`` of a run that every window of ``select`` lets through (all rows of a
-    window's quantity, a blank cell included, when it has no such column: an error)."""
+    """The rows ``ix`` of a run that every window of ``select`` lets through; a blank cell of a
+    window's quantity always does (the reader names it). A window on a quantity the run has no
+    column of is an error."""
     keep = np.ones(len(ix), dtype=bool)
     for w in select:
         col = table.by_quantity(w.quantity, plot)
@@ -779,6 +780,11 @@ class TimeHistory:
     label: str
     source: str
     keep: np.ndarray | None = None  # bool per sample: the samples compared with the model (None: all)
+
+    @property
+    def left_out(self) -> int:
+        """Samples of the run left out of the comparison by the point windows it was read with."""
+        return 0 if self.keep is None else int(self.keep.size - np.count_nonzero(self.keep))
 
 
 @dataclasses.dataclass
@@ -854,10 +860,9 @@ def read_time_history(path, *, units=None, columns=None, min_points: int = 10, s
             if bad:
                 raise BenchDataError(f"{t.path}: {bad[0]}: points of a time history are chosen by time windows only "
                                      "(the command between them drives the model)")
-            keep = np.isin(ix, _selected(t, ix, plot, select))
-            if keep.sum() < min_points:
-                raise BenchDataError(f"{t.path}: segment {lab!r}: {int(keep.sum())} of {len(ix)} samples are left by "
-                                     f"{', '.join(map(str, select))}; a time history needs at least {min_points}")
+            kept = _selected(t, ix, plot, select)
+            _enough_left(t, tc, kept, len(ix), lab, min_points, "a time history", select)
+            keep = np.isin(ix, kept)
         out.append(TimeHistory(time, {c.quantity: _finite(t, c, ix) for c in others if plot is None or c.plot == plot}, lab, t.path,
                                keep))
     return out

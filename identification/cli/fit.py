@@ -296,9 +296,7 @@ def build_experiments(a, system, drive, const, params=None) -> tuple[list, bool]
         if a.kind == "step":
             quantity_of = {v: k for k, v in OUTPUT_OF.items()}
             for h in read_time_history(path, select=select, **kw):
-                if h.keep is not None:
-                    say(f"{Path(path).name} [{h.label}]: {int(h.keep.sum())} of {h.keep.size} samples compared "
-                        f"({', '.join(map(str, select))})")
+                _say_left_out(path, h, select)
                 h.signals = {q: adjust(q, v) for q, v in h.signals.items()}
                 e = TimeDomain.from_history(system, h, noise={q: v for q, (v, _) in noise.items()})
                 known &= all(quantity_of[k] in noise for k in e.measured)
