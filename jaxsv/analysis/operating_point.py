@@ -74,7 +74,7 @@ def newton_iterate(residual, z0, *, max_steps: int, atol: float, rtol: float = 0
     so that it also runs inside ``jax.shard_map`` (lineax's solve does not there, lineax#185), and
     rather than ``jnp.linalg.solve`` so that a large batch of steady states never reaches the
     LAPACK kernels that deadlock XLA's CPU thread pool (see :mod:`jaxsv.linalg`)."""
-    jac = jax.jacfwd(residual)
+    jac = jax.jacfwd(lambda z: (residual(z),) * 2, has_aux=True)  # J and r from one trace of the residual
 
     def cond(c):
         _, k, done = c
@@ -82,8 +82,8 @@ def newton_iterate(residual, z0, *, max_steps: int, atol: float, rtol: float = 0
 
     def body(c):
         z, k, _ = c
-        r = residual(z)
-        dz = solve(jac(z), r)
+        J, r = jac(z)
+        dz = solve(J, r)
         z_new = z - dz
         done = jnp.all(jnp.abs(dz) <= atol + rtol * jnp.abs(z_new)) | (jnp.max(jnp.abs(r)) <= residual_tol)
         return z_new, k + 1, done | ~jnp.all(jnp.isfinite(z_new))
@@ -97,13 +97,13 @@ def _newton(residual, z0, args, rtol, atol, max_steps):
     step with gradients, which carries the implicit-function-theorem derivative
     ``dz/dargs = -J^-1 dF/dargs`` exactly at convergence (forward and reverse mode)."""
     frozen = jax.lax.stop_gradient(args)
-    jac = jax.jacfwd(residual)
     z, steps = newton_iterate(lambda z: residual(z, frozen), z0, max_steps=max_steps, atol=atol, rtol=rtol)
-    step = solve(jac(z, frozen), residual(z, frozen))
-    converged = jnp.all(jnp.abs(step) <= 10.0 * (atol + rtol * jnp.abs(z))) & jnp.all(jnp.isfinite(z))
-    # the differentiable final step
-    z = z - solve(jax.lax.stop_gradient(jac(z, frozen)), residual(z, args))
-    return z, converged, steps
+    # the differentiable final step: J held (no derivative of it), the residual carrying args' tangents
+    # (each trace of the residual is one more copy of the right-hand side in every program that
+    # differentiates an operating point, so J and r are traced once each)
+    step = solve(jax.jacfwd(residual)(z, frozen), residual(z, args))
+    converged = jnp.all(jnp.abs(jax.lax.stop_gradient(step)) <= 10.0 * (atol + rtol * jnp.abs(z))) & jnp.all(jnp.isfinite(z))
+    return z - step, converged, steps
 
 
 @eqx.filter_jit
