@@ -54,7 +54,13 @@ Baseline-relative diagnosis (``baseline=``, :func:`calibrate_baseline`,
 same test (the parameters chosen by identifiability, or given); its calibrated parameters,
 with their covariance, enter every hypothesis as a correlated Gaussian nuisance block
 (``theta = theta_b + L z_b``, ``L L^T`` the covariance), so the baseline's own uncertainty is
-carried into each fault's interval. When the healthy record itself misfits after calibration,
+carried into each fault's interval. Each hypothesis is searched with the baseline held at its
+values, then takes one Gauss-Newton step of the joint problem, baseline coordinates included,
+whose Jacobian gives the interval (:func:`_joint`): the linearisation of the joint fit, as the
+baseline moves by about its standard errors. Measured on the README's example against its
+fitted set (five calibrated parameters, a temperature nuisance, 15 hypotheses): a 20 % clog as
+0.2003 +- 0.0018 in 60 s, where the joint search in seven coordinates a row gave 0.2004 +-
+0.0016 in 302 s, its slow hypotheses crawling to the iteration limit. When the healthy record itself misfits after calibration,
 its residual is the *discrepancy model*: the faulted record's residuals are taken relative to
 it, ``(r_f - c r_h) / sqrt(1 + c^2)`` (``c`` the ratio of the two records' noise levels), the
 additive model error measured on the same test removed. The ``chi2 / dof`` of a baseline the
@@ -84,7 +90,7 @@ from jaxsv import parameters as P
 from jaxsv.faults import fmea_prior, get_fault, list_faults
 
 from .experiments import with_adjoint
-from .fit import CONVERGED, FitError, _residuals_and_jacobian, evaluation_error, minimise
+from .fit import CONVERGED, FitError, _residuals_and_jacobian, _trust_region_step, evaluation_error, minimise
 
 __all__ = ["Nuisance", "FaultEstimate", "Hypothesis", "Diagnosis", "Baseline", "diagnose", "estimate_fault", "calibrate_baseline",
            "baseline_from_fit", "misfits", "DEFAULT_RATE_PER_FH"]
@@ -99,7 +105,17 @@ _FTOL = 1e-8
 1e-10 buys digits far below the statistics: at chi2 ~ 400 a change of 4e-6, against the
 BIC differences of order 1 that rank hypotheses)."""
 
+_FAR_BEHIND = 100.0
+"""A hypothesis whose cost is above this many times the best row's, and that gains under 1 % of
+it in 3 iterations, stops searching (:func:`identification.fit.minimise`'s ``far``): its chi2 an
+upper bound, far beyond any criterion's reach ('no fault' never stops so: the bounded fits stand on it)."""
+
 _NO_WORSE_TOL = 0.01  # chi2 units: a fault hypothesis may end this much above 'no fault' before it falls back
+
+_JOINT_RADIUS = 5.0
+"""The longest joint step of :func:`_joint`, in standard deviations of the baseline's and the
+nuisance's priors: the linearised joint problem is trusted that far (a calibrated parameter's
+few-per-cent interval, five times)."""
 
 _MISFIT_Z = 3.09  # chi2 above dof + this many sqrt(2 dof) (its 99.9 % point): the model misfits
 _GROUP_LOG_RATIO = math.log(20.0)  # hypotheses within a posterior factor 20 of the best form its ambiguity group
@@ -166,10 +182,28 @@ class _Relative(eqx.Module):
         return self.experiment.failure(params) if hasattr(self.experiment, "failure") else None
 
 
+class _Row(NamedTuple):
+    """One row of a batch: the hypothesis' fault indices ``idx`` (the null index for 'no fault'),
+    and the coordinates ``u`` a search moves (or a Jacobian differentiates): ``z = base + basis u``."""
+
+    idx: jnp.ndarray  # (d,) int
+    base: jnp.ndarray  # (p,) the full coordinates at u = 0
+    basis: jnp.ndarray  # (p, q)
+
+
+def _batch_rows(idx_rows, p: int, columns) -> _Row:
+    """A batch's rows (``idx_rows``: fault indices per row) moving the coordinates ``columns``
+    of ``z`` (width ``p``) from 0."""
+    idx = np.array(idx_rows, dtype=np.int32).reshape(len(idx_rows), -1)
+    basis = np.eye(p)[:, list(columns)]
+    return _Row(jnp.asarray(idx), jnp.zeros((len(idx), p)), jnp.asarray(np.tile(basis, (len(idx), 1, 1))))
+
+
 class _Hypotheses(eqx.Module):
-    """Residuals of hypothesis ``idx`` (indices of its faults; empty for 'no fault') at ``z`` =
-    [fault coordinates..., nuisance coordinates..., calibrated-baseline coordinates...]: data
-    residuals, then the priors of the nuisance and baseline coordinates."""
+    """Residuals of hypothesis ``row.idx`` (indices of its faults; the null index for 'no fault')
+    at ``z = row.base + row.basis u`` = [fault coordinates..., nuisance coordinates...,
+    calibrated-baseline coordinates...]: data residuals, then the priors of the nuisance and
+    baseline coordinates."""
 
     params: object
     experiments: tuple
@@ -213,10 +247,16 @@ class _Hypotheses(eqx.Module):
             p = P.replace(p, name, mid + half * jnp.tanh((self.centre[j] + self.sigma[j] * z[d + j] - mid) / half))
         return p
 
-    def __call__(self, z, idx):
-        p = self.params_at(z, idx)
+    def __call__(self, u, row: _Row):
+        z = row.base + row.basis @ u
+        p = self.params_at(z, row.idx)
         r = jnp.concatenate([e.residuals(p) for e in self.experiments])
-        return jnp.concatenate([r, z[idx.shape[0]:]])
+        return jnp.concatenate([r, z[row.idx.shape[0]:]])
+
+    @property
+    def width(self) -> int:
+        """Coordinates of a single-fault hypothesis' ``z`` but its own: nuisance, then calibrated."""
+        return len(self.nuisance) + len(self.calibrated)
 
 
 @dataclasses.dataclass
@@ -515,22 +555,22 @@ def _model(params, experiments, faults, nuisance, baseline=None, offsets=None):
 
 
 def _nuisance_start(model, params):
-    """Nuisance (and baseline) coordinates of the nominal parameters (the start of every
-    hypothesis): the inverse of :meth:`_Hypotheses.params_at`'s saturating map (a nominal value
+    """Nuisance coordinates of the nominal parameters (the start of every hypothesis): the inverse of :meth:`_Hypotheses.params_at`'s saturating map (a nominal value
     beyond the search limits starts at the limit)."""
     lo, hi = np.asarray(model.nuisance_lower), np.asarray(model.nuisance_upper)
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     v = np.array([float(np.asarray(P.get(params, n))) for n in model.nuisance])
     z = list((mid + half * np.arctanh(np.clip((v - mid) / half, -1 + 1e-9, 1 - 1e-9)) - np.asarray(model.centre)) / np.asarray(model.sigma))
-    return np.array(z + [0.0] * len(model.calibrated))
+    return np.array(z)
 
 
 def _solve(model, specs, z_nuis, *, max_iterations, progress):
     """One batch of hypotheses of ``d`` fault coordinates each: ``specs`` lists per hypothesis
     its fault indices (``d`` of them; the null index ``len(model.faults)``, a magnitude held at
     0, makes 'no fault' a row of the single-fault batch: one compilation for both) and its start
-    fractions. Returns the batch result, per hypothesis the row of its best start, and the fault
-    indices per row."""
+    fractions. The search moves the fault and nuisance coordinates, a calibrated baseline held at
+    its values (:func:`_joint` then adds it). Returns the batch result, per hypothesis the row of
+    its best start, and the rows (:class:`_Row`)."""
     rows, zs, idx_rows = [], [], []
     scale = np.asarray(model.scale)
     lower, upper = np.asarray(model.lower), np.asarray(model.upper)
@@ -541,20 +581,39 @@ def _solve(model, specs, z_nuis, *, max_iterations, progress):
             idx_rows.append(idx)
             zs.append(np.concatenate([zf, z_nuis]))
     d = len(specs[0][0])
-    Z = jnp.asarray(np.array(zs).reshape(len(zs), d + len(z_nuis)))
-    aux = jnp.asarray(np.array(idx_rows).reshape(len(rows), d), dtype=jnp.int32)
-    R, J = (np.asarray(a) for a in _residuals_and_jacobian(model, Z, aux))
+    q = d + len(z_nuis)
+    U = jnp.asarray(np.array(zs).reshape(len(zs), q))
+    aux = _batch_rows(idx_rows, d + model.width, range(q))
+    R, J = (np.asarray(a) for a in _residuals_and_jacobian(model, U, aux))
     null = [k for k, idx in enumerate(idx_rows) if all(i == len(model.faults) for i in idx)]
     if null and not np.all(np.isfinite(R[null[0]])):
-        raise FitError(evaluation_error(model.experiments, model.params_at(jnp.asarray(Z[null[0]]), jnp.asarray(aux[null[0]])),
+        z = np.concatenate([np.asarray(U[null[0]]), np.zeros(len(model.calibrated))])
+        raise FitError(evaluation_error(model.experiments, model.params_at(jnp.asarray(z), aux.idx[null[0]]),
                                         "the healthy valve's parameters (no fault)"))
     # a trust region, at first the whole search range: the coordinates are magnitudes in units of their range
-    b = minimise(model, Z, R, J, aux=aux, method="tr", radius=1.0, max_iterations=max_iterations, ftol=_FTOL, progress=progress)
+    b = minimise(model, U, R, J, aux=aux, method="tr", radius=1.0, max_iterations=max_iterations, ftol=_FTOL,
+                 far=_FAR_BEHIND, keep=np.isin(np.arange(len(rows)), null), progress=progress)
     best = {}
     for k, h in enumerate(rows):
         if h not in best or b.cost[k] < b.cost[best[h]]:
             best[h] = k
     return b, [best[h] for h in range(len(specs))], aux
+
+
+def _calibrated_columns(model, Z, idx, rows, q: int) -> np.ndarray:
+    """``d r / d z_b``, the Jacobian along the calibrated-baseline coordinates at the full
+    coordinates ``Z`` (the rows where ``rows`` is true; others NaN), from the batch's own compiled
+    program (``q`` coordinates a row): ``ceil(n_b / q)`` evaluations of ``q`` directions each."""
+    S, p = Z.shape
+    nb = len(model.calibrated)
+    cols = []
+    for j0 in range(0, nb, q):
+        basis = np.zeros((S, p, q))
+        n = min(q, nb - j0)
+        basis[:, p - nb + j0 + np.arange(n), np.arange(n)] = 1.0
+        _, J = _residuals_and_jacobian(model, jnp.zeros((S, q)), _Row(idx, jnp.asarray(Z), jnp.asarray(basis)), jnp.asarray(rows))
+        cols.append(np.asarray(J)[:, :, :n])
+    return np.concatenate(cols, axis=2) if cols else np.zeros((S, sum(e.size for e in model.experiments) + model.width, 0))
 
 
 _magnitudes = eqx.filter_jit(lambda model, z, idx: model.magnitudes(z, idx))
@@ -621,22 +680,24 @@ def _bounded(model, b, best, aux, healthy_z, healthy_r, healthy_total):
     search ended worse than 'no fault' (a stiff fault whose trial steps all failed, e.g. slide
     binding from its start) are replaced by that point too, with the Jacobian there (for the
     intervals), marked not converged. Evaluated in the batch's own shape (no new compilation)."""
-    mags = np.asarray(b.z)[:, :aux.shape[1]] * np.asarray(model.scale)[np.asarray(aux)]
-    phys_lo = np.array([get_fault(model.params, f).bounds[0] for f in model.faults] + [0.0])[np.asarray(aux)]
+    idx = np.asarray(aux.idx)
+    d = idx.shape[1]
+    mags = np.asarray(b.z)[:, :d] * np.asarray(model.scale)[idx]
+    phys_lo = np.array([get_fault(model.params, f).bounds[0] for f in model.faults] + [0.0])[idx]
     z, res, jac, messages, done = np.array(b.z), np.array(b.residuals), np.array(b.jacobian), list(b.messages), np.array(b.done)
     outside = {}
     for k in best:
-        low = mags[k] < phys_lo[k] - 1e-12 * np.asarray(model.scale)[np.asarray(aux[k])]
+        low = mags[k] < phys_lo[k] - 1e-12 * np.asarray(model.scale)[idx[k]]
         if np.any(low):
-            outside[k] = {int(f): float(m) for f, m, lowf in zip(np.asarray(aux[k]), mags[k], low) if lowf}
-            z[k] = np.concatenate([np.zeros(aux.shape[1]), healthy_z])
+            outside[k] = {int(f): float(m) for f, m, lowf in zip(idx[k], mags[k], low) if lowf}
+            z[k] = np.concatenate([np.zeros(d), healthy_z])
             res[k], jac[k] = healthy_r, np.nan
             messages[k] = "best magnitude outside the physical range: ranked by the bounded fit (magnitude 0)"
     total = np.sum(res**2, axis=1)
     worse = [k for k in best if k not in outside and not total[k] <= healthy_total + _NO_WORSE_TOL]
     if worse:
         Z = np.array(z)
-        Z[worse] = np.concatenate([np.zeros(aux.shape[1]), healthy_z])
+        Z[worse] = np.concatenate([np.zeros(d), healthy_z])
         rows = np.zeros(Z.shape[0], bool)
         rows[worse] = True
         R, J = (np.asarray(a) for a in _residuals_and_jacobian(model, jnp.asarray(Z), aux, jnp.asarray(rows)))
@@ -645,6 +706,49 @@ def _bounded(model, b, best, aux, healthy_z, healthy_r, healthy_total):
                 z[k], res[k], jac[k], done[k] = Z[k], R[k], J[k], False
                 messages[k] = "no better than 'no fault' from its starts: shown at magnitude 0"
     return _Searched(z, res, jac, 0.5 * np.sum(res**2, axis=1), done, messages, b.iterations, b.history, outside)
+
+
+def _joint(model, b, best, aux, healthy=None) -> _Searched:
+    """The batch ``b`` in the full coordinates ``z`` (fault, nuisance, calibrated baseline). With a
+    calibrated baseline, each hypothesis (rows ``best``) takes one Gauss-Newton step of its joint
+    problem from the search's solution, where the baseline was held at its values: the step
+    minimising ``|r + J dz|`` over all coordinates, the calibrated ones with their unit Gaussian
+    prior (:meth:`_Hypotheses.params_at`), gives the estimate, the residuals and the chi2 the
+    hypothesis is ranked by (linearised: the baseline moves by about its standard errors), and
+    the Jacobian ``J`` in all coordinates the interval (``(J^T J)^-1``): the baseline's own
+    uncertainty carried into the fault's. The step is kept within :data:`_JOINT_RADIUS` (a
+    hypothesis that needs the baseline moved further is far behind the best anyway). A step that would take a fault's magnitude out of its
+    physical range is taken with the magnitudes held. Rows without a Jacobian (outside the
+    physical range: the nested 'no fault' point) take 'no fault''s joint point, ``healthy``
+    (``(z without the fault coordinates, residuals)``; default: row ``best[0]`` of this batch)."""
+    idx, base, basis = (np.asarray(a) for a in aux)
+    Z = base + np.einsum("spq,sq->sp", basis, np.asarray(b.z))
+    if not model.calibrated:
+        return b._replace(z=Z)
+    d = idx.shape[1]
+    rows = np.zeros(Z.shape[0], bool)
+    rows[list(best)] = True
+    rows &= np.all(np.isfinite(b.jacobian), axis=(1, 2)) & np.all(np.isfinite(b.residuals), axis=1)
+    J = np.concatenate([np.asarray(b.jacobian), _calibrated_columns(model, Z, aux.idx, rows, basis.shape[2])], axis=2)
+    res = np.array(b.residuals)
+    lo = np.maximum(np.asarray(model.lower), [get_fault(model.params, f).bounds[0] for f in model.faults] + [0.0])[idx]
+    hi = np.asarray(model.upper)[idx]
+    scale = np.asarray(model.scale)[idx]
+    def step(Jk, r):  # the Gauss-Newton step, inside the region where the linearisation holds
+        return _trust_region_step((Jk.T @ Jk)[None], (Jk.T @ r)[None], np.array([_JOINT_RADIUS]))[0]
+
+    for k in np.flatnonzero(rows):
+        dz = step(J[k], res[k])
+        m = scale[k] * (Z[k, :d] + dz[:d])
+        if np.any((m < lo[k]) | (m > hi[k])):  # the magnitudes held, the rest stepped
+            dz = np.concatenate([np.zeros(d), step(J[k][:, d:], res[k])])
+        Z[k] += dz
+        res[k] += J[k] @ dz
+    J[~rows] = np.nan
+    tail, r_h = healthy if healthy is not None else (Z[best[0], d:], res[best[0]])
+    for k in b.outside:
+        Z[k], res[k] = np.concatenate([np.zeros(d), tail]), r_h
+    return b._replace(z=Z, residuals=res, jacobian=J, cost=0.5 * np.sum(res**2, axis=1))
 
 
 def _fmea_rates(params, names, exposure_hours) -> dict:
@@ -791,7 +895,7 @@ def diagnose(
             [tuple(names.index(get_fault(params, f).name) for f in c) for c in pairs]
         for size in sorted({len(c) for c in combos}):  # one batch per combination size
             groups.append([(tuple(c), tuple(starts)) for c in combos if len(c) == size])
-    hyps, iters, healthy = [], 0, None
+    hyps, iters, healthy, healthy_joint = [], 0, None, None
     for specs in groups:
         d_fault = len(specs[0][0])
         say(f"diagnosis: {len(specs)} hypotheses of {d_fault} fault(s){' and no fault' if d_fault == 1 else ''}, {n_data} residuals "
@@ -802,7 +906,9 @@ def diagnose(
             r = b.residuals[best[0]]
             healthy = (b.z[best[0]][1:], r, float(np.sum(r**2)))
         rest = [k for h, k in enumerate(best) if specs[h][0] != null]
-        b = _bounded(model, b, rest, aux, *healthy)
+        b = _joint(model, _bounded(model, b, rest, aux, *healthy), best, aux, healthy_joint)
+        if healthy_joint is None:
+            healthy_joint = (b.z[best[0]][1:], b.residuals[best[0]])
         for h, k in enumerate(best):
             hyps.append(_hypothesis(model, b, k, specs[h][0], n_data, params))
     d = _rank(hyps, criterion, rate, n_data, baseline, offsets is not None, noise_known)
@@ -847,13 +953,16 @@ def _healthy_sensitivities(params, names, nuisance, baseline, offsets, z_nuis, n
         ks = [names.index(f) for f in faults]
         zf = [1e-9 * (hi[k] - lo[k]) / scale[k] for k in ks]
         pad = n_rows - len(ks) - 1
-        Z = np.column_stack([np.array(zf + [0.0] * (pad + 1)), np.tile(z_nuis, (n_rows, 1))])
-        aux = np.array(ks + [null] * (pad + 1), dtype=np.int32)[:, None]
+        U = np.column_stack([np.array(zf + [0.0] * (pad + 1)), np.tile(z_nuis, (n_rows, 1))])
+        aux = _batch_rows([[k] for k in ks] + [[null]] * (pad + 1), 1 + model.width, range(U.shape[1]))
         rows = np.arange(n_rows) <= len(ks)
-        _, J = _residuals_and_jacobian(model, jnp.asarray(Z), jnp.asarray(aux), jnp.asarray(rows))
+        _, J = _residuals_and_jacobian(model, jnp.asarray(U), aux, jnp.asarray(rows))
+        Z = np.column_stack([U, np.zeros((n_rows, len(model.calibrated)))])
+        healthy = np.arange(n_rows) == len(ks)
+        Jb = _calibrated_columns(model, Z, aux.idx, healthy, U.shape[1])
         n_data = int(sum(e.size for e in experiments))
-        J = np.asarray(J)[:, :n_data]
-        return np.column_stack([J[:len(ks), :, 0].T / scale[ks], J[len(ks), :, 1:]])
+        J, Jb = np.asarray(J)[:, :n_data], Jb[:, :n_data]
+        return np.column_stack([J[:len(ks), :, 0].T / scale[ks], J[len(ks), :, 1:], Jb[len(ks)]])
 
     return sensitivities
 

@@ -702,13 +702,14 @@ _JACOBIAN_AT_TRIALS_UP_TO = 2
 compiled program, the Jacobian of an accepted step at hand) rather than the residuals alone and
 then the Jacobian of the accepted rows (two programs): measured on the example's diagnosis
 (15 rows, 1 coordinate each) the second program's compilation (10 s) outweighs the tangent
-solves that rejected trials waste; with a calibrated baseline (7 coordinates) the tangents of
-every trial cost more than the compilation saved (100 s)."""
+solves that rejected trials waste; with 7 coordinates a row (a diagnosis that searched a
+calibrated baseline's five) the tangents of every trial cost more than the compilation saved
+(100 s)."""
 
 
 def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int = 50, ftol: float = 1e-10,
              xtol: float = 1e-8, gtol: float = 1e-8, learning_rate: float = 0.05, radius: float | None = None,
-             progress=None) -> Minimised:
+             far: float | None = None, keep=None, progress=None) -> Minimised:
     """Least squares ``0.5 |obj(z)|^2`` from every row of ``Z`` at once (residuals ``R`` and
     Jacobians ``J`` given at ``Z``; one compiled evaluation per iteration over the rows still
     running, see :func:`_by_row`).
@@ -719,7 +720,10 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
     scaling (``"lm"``) or as a trust region (``"tr"``), Gauss-Newton with step halving, or
     optax's Adam / L-BFGS (not with ``aux``); see the module docstring. ``radius``: the first
     trust radius of ``"tr"``, in ``z`` along every coordinate at once (times ``|D|``; default
-    ``|D z0|`` per row, ``|D|`` where that is 0).
+    ``|D z0|`` per row, ``|D|`` where that is 0). ``far``: a row whose cost is above ``far`` times
+    the lowest row's and that gained under 1 % of it in 3 iterations stops there, its cost an
+    upper bound (rows of one batch that compete, e.g. fault hypotheses: it cannot catch up);
+    rows where ``keep`` is true never do.
     """
     Zc = np.asarray(Z, dtype=float)
     S, p = Zc.shape
@@ -839,10 +843,16 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
         if len(best_hist) > 5:  # five iterations that gained less than 1e-6 of the cost: the noise floor
             old_c = best_hist[-6]
             stalled = accept & np.isfinite(cost) & (old_c - cost <= 1e-6 * np.maximum(cost, 1e-300))  # rejected steps: damping still adapting
+        behind = np.zeros(S, bool)
+        if far is not None and len(best_hist) > 3 and np.any(np.isfinite(cost)):
+            behind = (np.isfinite(cost) & (cost > far * np.min(cost)) & (best_hist[-4] - cost <= 0.01 * cost)
+                      & ~(np.zeros(S, bool) if keep is None else np.asarray(keep)))
         for k in np.flatnonzero(~done):
             reason = ("cost change below ftol" if small_f[k] else "step below xtol" if small_x[k] else "gradient below gtol"
                       if small_g[k] else "cost stalled for 5 iterations (noise floor)" if stalled[k] else
-                      "damping grew without progress" if stuck[k] else None)
+                      "damping grew without progress" if stuck[k] else
+                      f"far behind the best row (cost above {far:g} times its), gaining under 1 % in 3 iterations: "
+                      "stopped, its cost an upper bound" if behind[k] else None)
             if reason:
                 messages[k] = reason
                 done[k] = True
