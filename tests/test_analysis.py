@@ -47,6 +47,7 @@ def test_closed_loop_operating_point_is_set_by_the_loop(moog31, closed_loop):
     np.testing.assert_allclose(op["e_p"], float(c.K_i / c.K_p) * 0.4, rtol=1e-6)
 
 
+@pytest.mark.slow  # compile-heavy (15-45 s): outside the fast tier
 def test_free_ram_is_held_and_failure_is_reported(moog31):
     ram = jaxsv.OpenLoop(jaxsv.TwoStageValve(drive="current"), jaxsv.ActuatorLoad())
     x0 = ram.initial_state(moog31).at[ram.state_names.index("x_p")].set(3e-3)
@@ -62,6 +63,7 @@ def test_free_ram_is_held_and_failure_is_reported(moog31):
     assert not bool(operating_point(valve, moog31, 5e-3, max_steps=1, throw=False).ok)
 
 
+@pytest.mark.slow  # compile-heavy (15-45 s): outside the fast tier
 def test_lvdt_linearisation_is_its_first_order_lag(moog31, closed_loop):
     op = operating_point(closed_loop, moog31, {"reference": 0.0})
     ss = linearize(closed_loop, moog31, op)
@@ -112,6 +114,7 @@ def test_transfer_function_structure_of_seed_001(moog31, valve, valve_lin):
     np.testing.assert_allclose(np.asarray(jax.vmap(tf2)(2j * jnp.pi * f)), np.asarray(frequency_response(ss2, f)), rtol=1e-9)
 
 
+@pytest.mark.slow  # compile-heavy (15-45 s): outside the fast tier
 def test_modal_equals_solve_and_metrics_are_consistent(valve_lin):
     _, ss = valve_lin
     f = jnp.logspace(0, 3.5, 120)
@@ -125,6 +128,7 @@ def test_modal_equals_solve_and_metrics_are_consistent(valve_lin):
     assert 100.0 < float(m.bandwidth_3dB_Hz) < float(m.bandwidth_90deg_Hz)
 
 
+@pytest.mark.slow  # compile-heavy (15-45 s): outside the fast tier
 def test_metric_gradient_matches_finite_differences(moog31, valve):
     def bw(kf):
         p = P.replace(moog31, "feedback_spring.Kf", kf)
@@ -137,6 +141,7 @@ def test_metric_gradient_matches_finite_differences(moog31, valve):
     np.testing.assert_allclose(g, fd, rtol=1e-4)
 
 
+@pytest.mark.slow  # compile-heavy (15-45 s): outside the fast tier
 def test_linearised_closed_loop_step_matches_the_nonlinear_one(moog31, closed_loop):
     op = operating_point(closed_loop, moog31, {"reference": 0.0})
     ss = linearize(closed_loop, moog31, op, inputs=["reference"], outputs=["x_p", "x_v"])

@@ -10,6 +10,8 @@ from jaxsv import cli
 from jaxsv.analysis.linear import StateSpace
 from jaxsv.cli.frequency import _crossings, _margins
 
+pytestmark = pytest.mark.slow  # bode and envelope commands end to end: compile-heavy (about 70 s): outside the fast tier
+
 
 def test_bode_writes_csv_and_reports_the_bandwidths(tmp_path, capsys):
     out, png = tmp_path / "b.csv", tmp_path / "b.png"

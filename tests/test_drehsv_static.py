@@ -19,6 +19,8 @@ from jaxsv.params import load_params
 from jaxsv.valves import drehsv_dynamics as D
 from jaxsv.valves.drehsv_family import FAMILY
 
+pytestmark = pytest.mark.slow  # the DREHSV's static curves, bandwidth and Table 5: compile-heavy (about 2 min): outside the fast tier
+
 L_MIN, BAR, MA = 1e-3 / 60.0, 1e5, 1e-3
 D_BLOCKED = 0.02 * MA  # commands +-20 uA about the null: |P_L| ~ 35 bar
 D_FLOW = 0.5 * MA

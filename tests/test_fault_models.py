@@ -9,6 +9,8 @@ import jaxsv
 from jaxsv.analysis import linear_fault_model, operating_point, simulate_linear
 from jaxsv.signals import Step
 
+pytestmark = pytest.mark.slow  # linear fault models against finite differences of the nonlinear valve: compile-heavy (about 1 min): outside the fast tier
+
 
 @pytest.fixture(scope="module")
 def valve():

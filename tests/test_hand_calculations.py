@@ -56,6 +56,7 @@ def test_no_load_flow_at_the_opening(moog31, steady_5mA):
     np.testing.assert_allclose(float(steady_5mA["Q_A"][-1]), float(steady_5mA["Q_B"][-1]), rtol=1e-9)
 
 
+@pytest.mark.slow  # compile-heavy (15-45 s): outside the fast tier
 def test_blocked_port_pressures(moog31):
     """Blocked ports: symmetric at the null, P_A -> Ps and P_B -> Pr once the spool opens by
     much more than the radial clearance."""

@@ -40,6 +40,7 @@ def test_sensitivities_equal_finite_differences(moog31):
     assert s.ranked("gain")[0][0] == "feedback_spring.Kf"
 
 
+@pytest.mark.slow  # compile-heavy (15-45 s): outside the fast tier
 def test_zero_valued_parameters_are_listed_not_divided(moog31):
     valve = jaxsv.OpenLoop(jaxsv.TwoStageValve(drive="current"))
     s = normalized_sensitivities(figures_of(valve), moog31, ["spool.F_coulomb", "feedback_spring.Kf"])
