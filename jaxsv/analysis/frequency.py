@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 
@@ -63,6 +64,7 @@ def _response_fn(m: StateSpace, method: str):
     raise ValueError(f"method must be 'solve' or 'modal', got {method!r}")
 
 
+@eqx.filter_jit  # one compiled program per model shape, not one per eager operation (tens of them, ~5 s)
 def frequency_response(ss: StateSpace, freq_Hz, input: str | None = None, output: str | None = None, *, method: str = "solve"):
     """Complex response of one input-output pair at ``freq_Hz`` (SI units of output/input)."""
     h = _response_fn(_siso(ss, input, output), method)
@@ -88,6 +90,7 @@ def _to_bode(freq_Hz, h, h0):
     return Bode(jnp.asarray(freq_Hz), mag, phase, h0)
 
 
+@eqx.filter_jit  # one compiled program per model shape, not one per eager operation (tens of them, ~5 s)
 def bode(ss: StateSpace, freq_Hz, input: str | None = None, output: str | None = None, *, method: str = "solve",
          normalize: bool = True) -> Bode:
     """Bode data of one pair. With ``normalize`` the magnitude and phase are relative to the
@@ -121,6 +124,7 @@ def _refine(fn, f_lo, f_hi, steps: int = 4):
     return jnp.exp(lf)
 
 
+@eqx.filter_jit  # one compiled program per model shape, not one per eager operation (tens of them, ~5 s)
 def servo_metrics(ss: StateSpace, input: str | None = None, output: str | None = None, freq_Hz=None, *,
                   method: str = "solve") -> ServoMetrics:
     """Amplitude and phase bandwidths, resonance peak and steady-state gain of one pair.

@@ -85,16 +85,21 @@ def _lag(system, params, x, u, drive, output):
     ``current`` output when the drive is not a current. Coulomb friction is left out (see
     :func:`_without_coulomb_friction`)."""
     ss = linear_model(system, _without_coulomb_friction(params), x, u, drive)
-    A, B, C = ss.scaled
-    v = solve(A, B)  # plain XLA (jaxsv.linalg): no LAPACK kernel under vmap
-    w = solve(A, v)
-    h0 = ss.D[:, 0] - (C @ v)[:, 0]
-    h1 = -(C @ w)[:, 0]
-    tau = jnp.where(h0 != 0, -h1 / jnp.where(h0 != 0, h0, 1.0), 0.0)
+    tau = _first_moments(*ss.scaled, ss.D)
     names = ss.output_names
     if output not in names:
         raise ValueError(f"lag compensation needs output {output!r} among {list(names)}")
     return tau[names.index(output)] - (tau[names.index("current")] if "current" in names else 0.0)
+
+
+@jax.jit  # one program, not one per eager operation
+def _first_moments(A, B, C, D):
+    """Per output, ``tau = -H'(0) / H(0)`` of the first input (0 where ``H(0) = 0``)."""
+    v = solve(A, B)  # plain XLA (jaxsv.linalg): no LAPACK kernel under vmap
+    w = solve(A, v)
+    h0 = D[:, 0] - (C @ v)[:, 0]
+    h1 = -(C @ w)[:, 0]
+    return jnp.where(h0 != 0, -h1 / jnp.where(h0 != 0, h0, 1.0), 0.0)
 
 
 def _branch_curve(mask, cur, outs, ok, drive, units_):
