@@ -91,6 +91,10 @@ def test_diagnose_relative_to_the_fit_carries_its_uncertainty(bench, step_fit, t
     assert d["fault_found"] and best["name"] == SERVICE_FAULT[0], printed
     lo, hi = best["estimates"][0]["ci95"]
     assert lo <= SERVICE_FAULT[1] <= hi, printed
+    # rows far behind the best stop early, flagged, their cost an upper bound; 'no fault' searches to the end
+    behind = [h for h in d["hypotheses"] if h["message"].startswith("far behind the best row")]
+    assert behind and all(h["faults"] and h["chi2"] > 100 * best["chi2"] and not h["converged"] for h in behind), printed
+    assert next(h for h in d["hypotheses"] if h["name"] == "no fault")["converged"], printed
     assert sorted(d["baseline"]["calibrated"]) == sorted(BENCH_DEVIATIONS) and "report.json" in d["baseline"]["how"]
     assert run("diagnose", bench / "step_in_service.csv", "--baseline", fitted, "--calibrate", "pilot.DN1",
                "--out", tmp_path / "d2") == 2
