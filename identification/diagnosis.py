@@ -108,7 +108,9 @@ BIC differences of order 1 that rank hypotheses)."""
 _FAR_BEHIND = 100.0
 """A hypothesis whose cost is above this many times the best row's, and that gains under 1 % of
 it in 3 iterations, stops searching (:func:`identification.fit.minimise`'s ``far``): its chi2 an
-upper bound, far beyond any criterion's reach ('no fault' never stops so: the bounded fits stand on it)."""
+upper bound, far beyond any criterion's reach ('no fault' never stops so: the bounded fits stand on it).
+At that pace closing the gap (a 99 % drop) takes over a thousand iterations, against a limit of
+40; a window of 5 iterations instead cost 5 s more on the README's example and stopped the same rows."""
 
 _NO_WORSE_TOL = 0.01  # chi2 units: a fault hypothesis may end this much above 'no fault' before it falls back
 
