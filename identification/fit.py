@@ -704,7 +704,9 @@ then the Jacobian of the accepted rows (two programs): measured on the example's
 (15 rows, 1 coordinate each) the second program's compilation (10 s) outweighs the tangent
 solves that rejected trials waste; with 7 coordinates a row (a diagnosis that searched a
 calibrated baseline's five) the tangents of every trial cost more than the compilation saved
-(100 s)."""
+(100 s). A single row (a fit from one start) does so with any number of coordinates: its few
+rejected trials waste a few tangent solves, where the second program compiles about as long as
+the first (the quasi-static fit of tests/test_fit_quasi_static.py: 32 s of 37)."""
 
 
 def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int = 50, ftol: float = 1e-10,
@@ -753,7 +755,7 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
         opt = optax.adam(learning_rate) if method == "adam" else optax.lbfgs()
         opt_state = jax.vmap(opt.init)(jnp.asarray(Zc))
     # trials with their Jacobian (one compiled program) for few coordinates: _JACOBIAN_AT_TRIALS_UP_TO
-    with_jacobian = method in ("lm", "tr") and p <= _JACOBIAN_AT_TRIALS_UP_TO
+    with_jacobian = method in ("lm", "tr") and (p <= _JACOBIAN_AT_TRIALS_UP_TO or S == 1)
     it = 0
     for it in range(1, max_iterations + 1):
         Jf = np.where(done[:, None, None], 0.0, J)  # a stopped row (or one that never started) takes no step
