@@ -6,7 +6,7 @@ Two tiers beyond the fast one (``-m 'not slow'``): the default run, and ``--exte
 the tests marked ``extended`` -- heavy variants of a check that a cheaper default test already
 makes (another parameter value, another family whose own files test the same thing, a repeated
 statistical draw). The default run is meant to stay inside 15 minutes on 2 cores and takes
-about 25 at present (README, "Two commands"); run ``--extended`` before a release or after
+about 20 at present (README, "Two commands"); run ``--extended`` before a release or after
 touching what such a test guards."""
 
 import gc
