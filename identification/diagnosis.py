@@ -57,10 +57,11 @@ with their covariance, enter every hypothesis as a correlated Gaussian nuisance 
 carried into each fault's interval. Each hypothesis is searched with the baseline held at its
 values, then takes one Gauss-Newton step of the joint problem, baseline coordinates included,
 whose Jacobian gives the interval (:func:`_joint`): the linearisation of the joint fit, as the
-baseline moves by about its standard errors. Measured on the README's example against its
-fitted set (five calibrated parameters, a temperature nuisance, 15 hypotheses): a 20 % clog as
-0.2003 +- 0.0018 in 60 s, where the joint search in seven coordinates a row gave 0.2004 +-
-0.0016 in 302 s, its slow hypotheses crawling to the iteration limit. When the healthy record itself misfits after calibration,
+baseline moves by about its standard errors. Measured on records made as the README's example
+(another noise draw) against their fitted set (five calibrated parameters, a temperature
+nuisance, 15 hypotheses): a 20 % clog as 0.2003 +- 0.0018 in 49-60 s, where the joint search in
+seven coordinates a row gave 0.2004 +- 0.0016 in 302 s, its slow hypotheses crawling to the
+iteration limit. When the healthy record itself misfits after calibration,
 its residual is the *discrepancy model*: the faulted record's residuals are taken relative to
 it, ``(r_f - c r_h) / sqrt(1 + c^2)`` (``c`` the ratio of the two records' noise levels), the
 additive model error measured on the same test removed. The ``chi2 / dof`` of a baseline the
