@@ -2,13 +2,16 @@
 exits before any model is compiled, with one ``jaxsv: error:`` line naming the mistake, status 2,
 and the folder exactly as it was. The processes run a few at a time (each costs a JAX import)."""
 
+import gc
 import os
 import shutil
 import signal
 import subprocess
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -142,3 +145,33 @@ def test_ctrl_c_stops_cleanly_and_removes_the_incomplete_output(tmp_path):
     assert proc.returncode == 130, err
     assert err.strip().splitlines()[-1].startswith("jaxsv: interrupted") and "Traceback" not in err
     assert _snapshot(tmp_path) == before  # neither fit/ nor fit/new is left behind
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the dropped first KeyboardInterrupt
+def test_ctrl_c_raised_inside_a_garbage_collector_callback_is_delivered_again(capsys):
+    """Python drops an exception raised in a gc callback (JAX registers one): a Ctrl-C that
+    lands there must still stop the command, by its delivery again a second later."""
+    from jaxsv.cli import _interruptible, _run
+    from jaxsv.cli.common import EXIT_INTERRUPTED
+
+    def slow_callback(phase, info):
+        if phase == "start":
+            time.sleep(0.5)  # the SIGINT arrives here; its KeyboardInterrupt is dropped
+
+    def command(a):
+        gc.callbacks.append(slow_callback)
+        try:
+            threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)).start()
+            gc.collect()
+        finally:
+            gc.callbacks.remove(slow_callback)
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end:  # the work goes on: only a second delivery stops it
+            time.sleep(0.01)
+        return 0
+
+    start = time.monotonic()
+    with _interruptible() as handled:
+        status = _run(command, SimpleNamespace(), (), (), handled)
+    assert status == EXIT_INTERRUPTED and time.monotonic() - start < 5.0
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "jaxsv: interrupted"

@@ -13,9 +13,12 @@ Progress goes to stderr (silenced by ``--quiet``), results to stdout.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
+import threading
 
 from .. import compile_cache
 from .common import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, Failed, InputError, Parser, finished, remove_incomplete, set_quiet
@@ -93,6 +96,36 @@ def _os_message(e: OSError) -> str:
     return f"{e.filename}: {what}" if e.filename else str(e)
 
 
+@contextlib.contextmanager
+def _interruptible():
+    """Ctrl-C that is never lost: SIGINT raises ``KeyboardInterrupt`` as usual, and is delivered
+    again each second until :func:`main` has handled one. Python drops an exception raised where
+    it cannot propagate -- a garbage-collector callback (JAX's ``_xla_gc_callback``), a
+    ``__del__`` -- and a fit interrupted there ran on to its end (seen under load in
+    tests/test_cli_refusals.py). Yields the event :func:`main` sets once it has handled one."""
+    handled = threading.Event()
+    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
+        yield handled
+        return
+
+    def again():
+        if not handled.is_set():
+            os.kill(os.getpid(), signal.SIGINT)
+
+    def interrupt(signum, frame):
+        timer = threading.Timer(1.0, again)
+        timer.daemon = True
+        timer.start()
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, interrupt)
+    try:
+        yield handled
+    finally:
+        handled.set()
+        signal.signal(signal.SIGINT, previous)
+
+
 def main(argv=None) -> int:
     """Entry point of the ``jaxsv`` console script; returns the exit status."""
     os.environ.setdefault("JAX_ENABLE_X64", "1")
@@ -110,9 +143,16 @@ def main(argv=None) -> int:
     failed, bad = _errors(light is not None)
 
     set_quiet(a.quiet)
+    with _interruptible() as handled:
+        return _run(handlers[a.command], a, failed, bad, handled)
+
+
+def _run(handler, a, failed, bad, handled) -> int:
+    """``handler(a)``'s exit status, its errors turned into messages and statuses."""
     try:
-        status = handlers[a.command](a)
+        status = handler(a)
     except KeyboardInterrupt:
+        handled.set()
         removed = remove_incomplete()
         print("jaxsv: interrupted" + (f"; removed the incomplete {', '.join(map(str, removed))}" if removed else ""),
               file=sys.stderr)
