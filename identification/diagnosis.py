@@ -61,8 +61,8 @@ baseline moves by about its standard errors. Measured on records made as the REA
 (another noise draw) against their fitted set (five calibrated parameters, a temperature
 nuisance, 15 hypotheses): a 20 % clog as 0.2003 +- 0.0018 in 49-60 s, where the joint search in
 seven coordinates a row gave 0.2004 +- 0.0016 in 302 s, its slow hypotheses crawling to the
-iteration limit. When the healthy record itself misfits after calibration,
-its residual is the *discrepancy model*: the faulted record's residuals are taken relative to
+iteration limit. When the healthy record itself misfits after calibration, its residual is
+the *discrepancy model*: the faulted record's residuals are taken relative to
 it, ``(r_f - c r_h) / sqrt(1 + c^2)`` (``c`` the ratio of the two records' noise levels), the
 additive model error measured on the same test removed. The ``chi2 / dof`` of a baseline the
 model misfits (from its record, or from the report of a fitted parameter file) is a floor under
@@ -200,6 +200,11 @@ def _batch_rows(idx_rows, p: int, columns) -> _Row:
     idx = np.array(idx_rows, dtype=np.int32).reshape(len(idx_rows), -1)
     basis = np.eye(p)[:, list(columns)]
     return _Row(jnp.asarray(idx), jnp.zeros((len(idx), p)), jnp.asarray(np.tile(basis, (len(idx), 1, 1))))
+
+
+def _full(rows: _Row, U) -> np.ndarray:
+    """The full coordinates ``z = base + basis u`` of every row of a batch at its ``U``."""
+    return np.asarray(rows.base) + np.einsum("spq,sq->sp", np.asarray(rows.basis), np.asarray(U))
 
 
 class _Hypotheses(eqx.Module):
@@ -558,8 +563,9 @@ def _model(params, experiments, faults, nuisance, baseline=None, offsets=None):
 
 
 def _nuisance_start(model, params):
-    """Nuisance coordinates of the nominal parameters (the start of every hypothesis): the inverse of :meth:`_Hypotheses.params_at`'s saturating map (a nominal value
-    beyond the search limits starts at the limit)."""
+    """Nuisance coordinates of the nominal parameters (the start of every hypothesis): the
+    inverse of :meth:`_Hypotheses.params_at`'s saturating map (a nominal value beyond the search
+    limits starts at the limit)."""
     lo, hi = np.asarray(model.nuisance_lower), np.asarray(model.nuisance_upper)
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     v = np.array([float(np.asarray(P.get(params, n))) for n in model.nuisance])
@@ -590,7 +596,7 @@ def _solve(model, specs, z_nuis, *, max_iterations, progress):
     R, J = (np.asarray(a) for a in _residuals_and_jacobian(model, U, aux))
     null = [k for k, idx in enumerate(idx_rows) if all(i == len(model.faults) for i in idx)]
     if null and not np.all(np.isfinite(R[null[0]])):
-        z = np.concatenate([np.asarray(U[null[0]]), np.zeros(len(model.calibrated))])
+        z = _full(aux, U)[null[0]]
         raise FitError(evaluation_error(model.experiments, model.params_at(jnp.asarray(z), aux.idx[null[0]]),
                                         "the healthy valve's parameters (no fault)"))
     # a trust region, at first the whole search range: the coordinates are magnitudes in units of their range
@@ -720,23 +726,24 @@ def _joint(model, b, best, aux, healthy=None) -> _Searched:
     hypothesis is ranked by (linearised: the baseline moves by about its standard errors), and
     the Jacobian ``J`` in all coordinates the interval (``(J^T J)^-1``): the baseline's own
     uncertainty carried into the fault's. The step is kept within :data:`_JOINT_RADIUS` (a
-    hypothesis that needs the baseline moved further is far behind the best anyway). A step that would take a fault's magnitude out of its
-    physical range is taken with the magnitudes held. Rows without a Jacobian (outside the
+    hypothesis that needs the baseline moved further is far behind the best anyway). A step that
+    would take a fault's magnitude out of its physical range is taken with the magnitudes held. Rows without a Jacobian (outside the
     physical range: the nested 'no fault' point) take 'no fault''s joint point, ``healthy``
     (``(z without the fault coordinates, residuals)``; default: row ``best[0]`` of this batch)."""
-    idx, base, basis = (np.asarray(a) for a in aux)
-    Z = base + np.einsum("spq,sq->sp", basis, np.asarray(b.z))
+    idx, q = np.asarray(aux.idx), aux.basis.shape[2]
+    Z = _full(aux, b.z)
     if not model.calibrated:
         return b._replace(z=Z)
     d = idx.shape[1]
     rows = np.zeros(Z.shape[0], bool)
     rows[list(best)] = True
     rows &= np.all(np.isfinite(b.jacobian), axis=(1, 2)) & np.all(np.isfinite(b.residuals), axis=1)
-    J = np.concatenate([np.asarray(b.jacobian), _calibrated_columns(model, Z, aux.idx, rows, basis.shape[2])], axis=2)
+    J = np.concatenate([np.asarray(b.jacobian), _calibrated_columns(model, Z, aux.idx, rows, q)], axis=2)
     res = np.array(b.residuals)
     lo = np.maximum(np.asarray(model.lower), [get_fault(model.params, f).bounds[0] for f in model.faults] + [0.0])[idx]
     hi = np.asarray(model.upper)[idx]
     scale = np.asarray(model.scale)[idx]
+
     def step(Jk, r):  # the Gauss-Newton step, inside the region where the linearisation holds
         return _trust_region_step((Jk.T @ Jk)[None], (Jk.T @ r)[None], np.array([_JOINT_RADIUS]))[0]
 
@@ -960,9 +967,8 @@ def _healthy_sensitivities(params, names, nuisance, baseline, offsets, z_nuis, n
         aux = _batch_rows([[k] for k in ks] + [[null]] * (pad + 1), 1 + model.width, range(U.shape[1]))
         rows = np.arange(n_rows) <= len(ks)
         _, J = _residuals_and_jacobian(model, jnp.asarray(U), aux, jnp.asarray(rows))
-        Z = np.column_stack([U, np.zeros((n_rows, len(model.calibrated)))])
         healthy = np.arange(n_rows) == len(ks)
-        Jb = _calibrated_columns(model, Z, aux.idx, healthy, U.shape[1])
+        Jb = _calibrated_columns(model, _full(aux, U), aux.idx, healthy, U.shape[1])
         n_data = int(sum(e.size for e in experiments))
         J, Jb = np.asarray(J)[:, :n_data], Jb[:, :n_data]
         return np.column_stack([J[:len(ks), :, 0].T / scale[ks], J[len(ks), :, 1:], Jb[len(ks)]])

@@ -756,6 +756,7 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
         opt_state = jax.vmap(opt.init)(jnp.asarray(Zc))
     # trials with their Jacobian (one compiled program) for few coordinates: _JACOBIAN_AT_TRIALS_UP_TO
     with_jacobian = method in ("lm", "tr") and (p <= _JACOBIAN_AT_TRIALS_UP_TO or S == 1)
+    may_fall_behind = np.ones(S, bool) if keep is None else ~np.asarray(keep, bool)
     it = 0
     for it in range(1, max_iterations + 1):
         Jf = np.where(done[:, None, None], 0.0, J)  # a stopped row (or one that never started) takes no step
@@ -847,8 +848,7 @@ def minimise(obj, Z, R, J, *, aux=None, method: str = "lm", max_iterations: int 
             stalled = accept & np.isfinite(cost) & (old_c - cost <= 1e-6 * np.maximum(cost, 1e-300))  # rejected steps: damping still adapting
         behind = np.zeros(S, bool)
         if far is not None and len(best_hist) > 3 and np.any(np.isfinite(cost)):
-            behind = (np.isfinite(cost) & (cost > far * np.min(cost)) & (best_hist[-4] - cost <= 0.01 * cost)
-                      & ~(np.zeros(S, bool) if keep is None else np.asarray(keep)))
+            behind = may_fall_behind & np.isfinite(cost) & (cost > far * np.min(cost)) & (best_hist[-4] - cost <= 0.01 * cost)
         for k in np.flatnonzero(~done):
             reason = ("cost change below ftol" if small_f[k] else "step below xtol" if small_x[k] else "gradient below gtol"
                       if small_g[k] else "cost stalled for 5 iterations (noise floor)" if stalled[k] else
