@@ -6,8 +6,12 @@ is public API, and this module imports none of its users (no import circle).
 
 from __future__ import annotations
 
+import contextlib
+
 import diffrax
+import diffrax._integrate as _diffrax_integrate
 import equinox as eqx
+import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -60,24 +64,63 @@ def _scaled_rhs(system, scale, t, z, inputs, params):
     return system.rhs(t, z * scale, {k: s(t) for k, s in inputs.items()}, params) / scale
 
 
+# diffrax's runtime checks of the save times (``diffeqsolve``): jaxsv makes them itself.
+_SAVE_TIME_CHECKS = frozenset({"saveat.ts must be increasing or decreasing.", "saveat.ts must lie between t0 and t1."})
+
+
+class _WithoutSaveTimeChecks:
+    """``equinox.internal`` as diffrax's ``diffeqsolve`` sees it while jaxsv traces a solve:
+    everything passes through, except the two save-time checks, which return the times
+    unchecked. Those checks are host callbacks on traced times, and JAX's persistent
+    compilation cache does not hold an executable with a host callback: with them, no solve
+    would ever load from the cache (:mod:`jaxsv.compile_cache`). jaxsv's own checks cover
+    them: :func:`jaxsv.simulate` refuses concrete times that do not increase strictly, flags
+    traced ones (``ok`` false), and always solves from ``ts[0]`` to ``ts[-1]``."""
+
+    def __getattr__(self, name):
+        return getattr(eqxi, name)
+
+    @staticmethod
+    def error_if(x, pred, msg, **kwargs):
+        return x if msg in _SAVE_TIME_CHECKS else eqxi.error_if(x, pred, msg, **kwargs)
+
+
+@contextlib.contextmanager
+def _save_times_checked_by_jaxsv():
+    """Trace ``diffeqsolve`` with :class:`_WithoutSaveTimeChecks` in place of diffrax's
+    ``equinox.internal`` (a no-op where a diffrax release no longer has that name:
+    ``tests/test_compile_cache.py`` then fails, as solves stop loading from the cache). The
+    traced solve is cached by diffrax's ``filter_jit`` under jaxsv's own vector field, so no
+    other caller ever sees it."""
+    if getattr(_diffrax_integrate, "eqxi", None) is not eqxi:
+        yield
+        return
+    _diffrax_integrate.eqxi = _WithoutSaveTimeChecks()
+    try:
+        yield
+    finally:
+        _diffrax_integrate.eqxi = eqxi
+
+
 def _diffeqsolve(field, y0, args, ts, jumps, settings, throw, *, adjoint=None, norm=None, saveat=None):
     """``field`` integrated from ``ts[0]`` to ``ts[-1]`` and saved at ``ts`` (or as ``saveat``
     says) with the settings' solver and step-size controller (the one call shared by plain,
     augmented and recorded solves)."""
-    return diffrax.diffeqsolve(
-        diffrax.ODETerm(field),
-        _SOLVERS[settings.solver](),
-        t0=ts[0],
-        t1=ts[-1],
-        dt0=settings.dt,
-        y0=y0,
-        args=args,
-        saveat=diffrax.SaveAt(ts=ts) if saveat is None else saveat,
-        stepsize_controller=_controller(settings, jumps, norm),
-        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
-        max_steps=settings.max_steps,
-        throw=throw,
-    )
+    with _save_times_checked_by_jaxsv():
+        return diffrax.diffeqsolve(
+            diffrax.ODETerm(field),
+            _SOLVERS[settings.solver](),
+            t0=ts[0],
+            t1=ts[-1],
+            dt0=settings.dt,
+            y0=y0,
+            args=args,
+            saveat=diffrax.SaveAt(ts=ts) if saveat is None else saveat,
+            stepsize_controller=_controller(settings, jumps, norm),
+            adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+            max_steps=settings.max_steps,
+            throw=throw,
+        )
 
 
 def _scaled_solve(system, params, inputs, ts, x0, jumps, settings, throw, *, adjoint=None, saveat=None):

@@ -10,10 +10,10 @@ Opt out with ``JAXSV_COMPILATION_CACHE=off``. The cache only ever saves time: en
 keyed by the computation, the JAX version and the compile options, so a changed model compiles
 anew; deleting the folder is always safe.
 
-What it cannot hold: JAX does not persist an executable that contains host callbacks, and every
-diffrax solve does (equinox runtime checks that the save times increase and lie inside the
-interval). Time-domain solves therefore compile in every process; the operating points,
-linearisations, frequency responses and the other kernels load from the cache.
+Every executable is held, the time-domain solves included: JAX does not persist an executable
+with a host callback, so jaxsv traces its solves without diffrax's host-callback checks of the
+save times and makes those checks itself (``jaxsv._solve``). What a second process still pays
+is tracing and lowering (Python), not compilation (XLA).
 """
 
 from __future__ import annotations

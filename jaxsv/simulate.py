@@ -192,7 +192,8 @@ def _solve(system, params, inputs, ts, x0, jumps, settings, throw):
     else:
         xs, result, num_steps, num_rejected = _integrate(system, params, inputs, ts, x0, jumps, settings, throw, settings._adjoint())
     finite = jnp.all(jnp.isfinite(xs), axis=-1)
-    ok = (result == diffrax.RESULTS.successful) & jnp.all(finite)
+    increasing = jnp.all(ts[1:] > ts[:-1])  # refused up front where concrete; traced ones are checked here (_solve.py)
+    ok = (result == diffrax.RESULTS.successful) & jnp.all(finite) & increasing
     t_reached = jnp.max(jnp.where(finite, ts, ts[0]))
 
     def out_at(t, x):

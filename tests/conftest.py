@@ -1,18 +1,29 @@
-"""Shared fixtures. JAX runs in 64-bit mode for every test (jaxsv requires it). The command
-line's persistent compilation cache is off in tests (in-process CLI calls would otherwise switch
-it on for the rest of a worker's tests); tests/test_compile_cache.py tests it on its own folder.
+"""Shared fixtures. JAX runs in 64-bit mode for every test (jaxsv requires it).
+
+One persistent compilation cache serves the whole run: a folder made for it in the temporary
+directory, shared by the pytest-xdist workers (they inherit its name from the controller) and
+by the command-line calls, in process and in subprocesses (``JAXSV_COMPILATION_CACHE`` names
+it), and removed when the run ends. A program compiled by one test file loads in a later one
+instead of compiling again (each file's programs are freed when it ends, see below); the
+user's own cache (``~/.cache/jaxsv``) is never touched. tests/test_compile_cache.py tests the
+command line's cache on folders of its own.
 
 Two tiers beyond the fast one (``-m 'not slow'``): the default run, and ``--extended``, which adds
 the tests marked ``extended`` -- heavy variants of a check that a cheaper default test already
 makes (another parameter value, another family whose own files test the same thing, a repeated
-statistical draw). The default run is meant to stay inside 15 minutes on 2 cores and takes
-about 20 at present (README, "Two commands"); run ``--extended`` before a release or after
-touching what such a test guards."""
+statistical draw). The default run is meant to stay inside 15 minutes on 2 cores (README, "Two
+commands", says what it takes); run ``--extended`` before a release or after touching what such
+a test guards."""
 
 import gc
 import os
+import shutil
+import tempfile
 
-os.environ["JAXSV_COMPILATION_CACHE"] = "off"
+_CACHE_OWNER = "JAXSV_TEST_CACHE_OWNER"  # the process that made the run's cache folder (and removes it)
+if not os.environ.get(_CACHE_OWNER):
+    os.environ[_CACHE_OWNER] = str(os.getpid())
+    os.environ["JAXSV_COMPILATION_CACHE"] = tempfile.mkdtemp(prefix="jaxsv-test-compilation-cache-")
 
 import jax  # noqa: E402
 
@@ -22,6 +33,9 @@ import jax.numpy as jnp  # noqa: E402
 import pytest  # noqa: E402
 
 import jaxsv  # noqa: E402
+from jaxsv import compile_cache  # noqa: E402
+
+compile_cache.enable()  # the run's folder, as every command-line call of the run will use it
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -57,6 +71,11 @@ def closed_loop():
 @pytest.fixture(scope="session")
 def step_times():
     return jnp.linspace(0.0, 0.02, 201)
+
+
+def pytest_unconfigure(config):
+    if os.environ.get(_CACHE_OWNER) == str(os.getpid()):
+        shutil.rmtree(os.environ["JAXSV_COMPILATION_CACHE"], ignore_errors=True)
 
 
 def pytest_addoption(parser):

@@ -51,3 +51,17 @@ def test_failed_points_in_a_batch_are_flagged_not_hidden(moog31, open_loop):
                                settings=jaxsv.SolverSettings(max_steps=1500))
     assert bool(res.ok[0]) and not bool(res.ok[1])
     assert not bool(jnp.all(jnp.isfinite(res.states[1])))  # unreached times are not disguised as data
+
+
+def test_output_times_that_do_not_increase_are_refused_or_flagged(moog31, open_loop):
+    """Concrete times are refused up front; traced ones (the save-time checks are jaxsv's own,
+    so that solves can be cached: jaxsv._solve) give ``ok`` false, never a silent result."""
+    import jax
+    import jax.numpy as jnp
+
+    step = jaxsv.signals.Step(2.5, start=1e-3)
+    with pytest.raises(ValueError, match="times must increase strictly"):
+        jaxsv.simulate(open_loop, moog31, step, [0.0, 2e-3, 1e-3, 3e-3])
+    run = jax.jit(lambda ts: jaxsv.simulate(open_loop, moog31, step, ts, throw=False).ok)
+    assert bool(run(jnp.array([0.0, 1e-3, 2e-3, 3e-3])))
+    assert not bool(run(jnp.array([0.0, 2e-3, 1e-3, 3e-3])))

@@ -1,10 +1,9 @@
-"""The command line's persistent compilation cache: a second process compiles nothing that
-the cache can hold.
+"""The command line's persistent compilation cache: a second process compiles nothing.
 
 Counted, not timed: JAX's monitoring events say how many executables a process asked the cache
-for, how many it found there and how many it wrote. (JAX does not persist executables with
-host callbacks, and diffrax's solves carry some: its runtime checks of the save times. Those
-compile in every process; the module docstring of jaxsv.compile_cache says so.)"""
+for, how many it found there and how many it wrote. Every one counts, the diffrax solve
+included: jaxsv traces its solves without diffrax's host-callback checks of the save times,
+which JAX would not persist (jaxsv._solve._WithoutSaveTimeChecks)."""
 
 import os
 import subprocess
@@ -44,9 +43,10 @@ def test_second_process_loads_what_the_first_compiled(tmp_path):
     requests1, hits1, written1 = _run(tmp_path, str(cache), "a.csv")
     assert requests1 > 0 and hits1 == 0 and written1 > 0  # a cold cache: everything compiled, the cacheable written
     assert len(list(cache.iterdir())) >= written1
+    assert written1 == requests1  # every executable written, the time-domain solve included
     requests2, hits2, written2 = _run(tmp_path, str(cache), "b.csv")
     assert requests2 == requests1
-    assert hits2 == written1 and written2 == 0  # everything the cache holds was loaded, nothing cacheable compiled again
+    assert hits2 == requests2 and written2 == 0  # a second process loads every executable and compiles none
 
 
 def test_cache_is_off_on_request_and_in_the_default_place(monkeypatch, tmp_path):

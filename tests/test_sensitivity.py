@@ -1,7 +1,6 @@
 """Normalised sensitivities against finite differences; parameters that do not enter a figure
 have zero sensitivity."""
 
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -40,9 +39,13 @@ def test_sensitivities_equal_finite_differences(moog31):
     assert s.ranked("gain")[0][0] == "feedback_spring.Kf"
 
 
-@pytest.mark.slow  # compile-heavy (15-45 s): outside the fast tier
 def test_zero_valued_parameters_are_listed_not_divided(moog31):
-    valve = jaxsv.OpenLoop(jaxsv.TwoStageValve(drive="current"))
-    s = normalized_sensitivities(figures_of(valve), moog31, ["spool.F_coulomb", "feedback_spring.Kf"])
+    """A parameter at 0 has no logarithmic scale: it is listed as skipped, not divided by. On
+    an analytic figure ``y = K_f^2 (1 + F_c)`` (F_c = 0 in moog31): d ln y / d ln K_f = 2 exactly;
+    the valve's own figures are checked against finite differences in the extended test above."""
+    def figures(p):
+        return {"y": P.get(p, "feedback_spring.Kf") ** 2 * (1.0 + P.get(p, "spool.F_coulomb"))}
+
+    s = normalized_sensitivities(figures, moog31, ["spool.F_coulomb", "feedback_spring.Kf"])
     assert s.skipped == ("spool.F_coulomb",) and s.parameters == ("feedback_spring.Kf",)
-    assert np.all(np.isfinite(jnp.asarray(s.matrix)))
+    np.testing.assert_allclose(np.asarray(s.matrix), [[2.0]], rtol=1e-12)
