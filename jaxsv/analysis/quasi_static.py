@@ -104,8 +104,13 @@ def _first_moments(A, B, C, D):
 
 def _branch_curve(mask, cur, outs, ok, drive, units_):
     idx = np.flatnonzero(np.asarray(mask))
-    return StaticCurve(cur[idx], cur[idx], {k: v[idx] for k, v in outs.items()}, jnp.broadcast_to(ok, idx.shape), None,
-                       drive, units_)
+    cur, outs = _take((cur, outs), idx)
+    return StaticCurve(cur, cur, outs, jnp.broadcast_to(ok, idx.shape), None, drive, units_)
+
+
+@jax.jit  # one program for every output (eagerly, one per output)
+def _take(tree, idx):
+    return jax.tree_util.tree_map(lambda v: v[idx], tree)
 
 
 def quasi_static_sweep(system: System, params, *, amplitude=None, period=2.0, offset=0.0, samples=2001,
@@ -201,6 +206,7 @@ def _run_cycle(system, params, drive, k, offset, first, swing, t1, t2, samples, 
 # hysteresis and threshold
 
 
+@jax.jit  # one program, not one per eager operation
 def _first_crossing(levels, value, cur):
     """Abscissa ``cur`` where the running maximum of ``value`` first reaches each level
     (linear interpolation; ``value`` in time order)."""
@@ -211,6 +217,7 @@ def _first_crossing(levels, value, cur):
     return cur[j - 1] + frac * (cur[j] - cur[j - 1])
 
 
+@eqx.filter_jit  # one program, not one per eager operation
 def hysteresis(sweep: QuasiStaticSweep, i_rated, output="Q_L", trim=0.05, levels=201):
     """Hysteresis (ARP 490: the largest difference in input current needed to produce the same
     output on the up and down branches of one slow cycle, relative to rated current) [1].
@@ -227,6 +234,18 @@ def hysteresis(sweep: QuasiStaticSweep, i_rated, output="Q_L", trim=0.05, levels
     iu = _first_crossing(q, yu, sweep.up.current)
     idn = _first_crossing(-q, -yd, sweep.down.current)
     return jnp.max(jnp.abs(iu - idn)) / jnp.asarray(i_rated, dtype=jnp.float64)
+
+
+@jax.jit  # one program, not one per eager operation
+def _increment(mask, sign, y, cur, detection):
+    """Current change [A] after the reversal that starts ``mask`` until the output ``sign * y``
+    has moved ``detection`` back from its running extreme (nan if it never does)."""
+    ys = jnp.where(mask, sign * y, -jnp.inf)
+    env = jax.lax.cummax(ys)
+    moved = mask & (env - sign * y >= detection)
+    j = jnp.argmax(moved)
+    j0 = jnp.argmax(mask)
+    return jnp.where(jnp.any(moved), jnp.abs(cur[j] - cur[j0]), jnp.nan)
 
 
 class Threshold(NamedTuple):
@@ -282,16 +301,8 @@ def threshold(system: System, params, *, center=0.0, amplitude=None, rate=None, 
     top = (tt >= t + shift) & (tt < 2 * t + shift)
     bottom = tt >= 2 * t + shift
 
-    def increment(mask, sign):
-        ys = jnp.where(mask, sign * y, -jnp.inf)
-        env = jax.lax.cummax(ys)
-        moved = mask & (env - sign * y >= detection)
-        j = jnp.argmax(moved)
-        j0 = jnp.argmax(mask)
-        return jnp.where(jnp.any(moved), jnp.abs(cur_c[j] - cur_c[j0]), jnp.nan)
-
-    inc_top = increment(top, 1.0)
-    inc_bottom = increment(bottom, -1.0)
+    inc_top = _increment(top, 1.0, y, cur_c, detection)
+    inc_bottom = _increment(bottom, -1.0, y, cur_c, detection)
     if amplitude is None and not (np.isfinite(float(inc_top)) and np.isfinite(float(inc_bottom))) and a < ir:
         # the output did not move within 25 % of rated current: a large threshold; try rated current
         return threshold(system, params, center=center, amplitude=ir, rate=r, detection=detection, output=output,

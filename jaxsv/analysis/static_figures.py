@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -40,6 +42,9 @@ __all__ = [
 # figures
 
 
+# The figures' array helpers are compiled as one program each: called eagerly (by the
+# datasheet), each of their operations would otherwise be compiled on its own.
+@jax.jit
 def _interp_zero(x, y):
     """First ``x`` where ``y`` crosses zero (linear interpolation); nan if it does not."""
     y = jnp.where(jnp.isfinite(y), y, jnp.nan)
@@ -51,12 +56,14 @@ def _interp_zero(x, y):
     return jnp.where(jnp.any(cross), xz, jnp.nan)
 
 
+@jax.jit
 def _interp_at(x, y, x0):
     """``y`` at ``x0`` by linear interpolation on increasing ``x`` (nan outside)."""
     inside = (x0 >= jnp.min(x)) & (x0 <= jnp.max(x))
     return jnp.where(inside, jnp.interp(x0, x, y), jnp.nan)
 
 
+@jax.jit
 def _gain_through(i, y, i0, y0, mask):
     """Least-squares slope of ``y - y0 = K (i - i0)`` over ``mask`` (a line through the null)."""
     d = jnp.where(mask, i - i0, 0.0)
@@ -79,6 +86,7 @@ class FlowFigures(NamedTuple):
     static_gain: Any  # m/A, spool position per current (nan without an x_v output)
 
 
+@eqx.filter_jit
 def flow_figures(curve: StaticCurve, i_rated) -> FlowFigures:
     """Figures of a no-load flow curve, as SAE ARP 490 defines them (pure; jit-able):
 
