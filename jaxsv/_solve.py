@@ -91,7 +91,8 @@ def _save_times_checked_by_jaxsv():
     ``equinox.internal`` (a no-op where a diffrax release no longer has that name:
     ``tests/test_compile_cache.py`` then fails, as solves stop loading from the cache). The
     traced solve is cached by diffrax's ``filter_jit`` under jaxsv's own vector field, so no
-    other caller ever sees it."""
+    other caller ever sees it. Two threads tracing solves at once may see the checks restored
+    early: their solve then keeps the checks and only misses the cache."""
     if getattr(_diffrax_integrate, "eqxi", None) is not eqxi:
         yield
         return

@@ -7,6 +7,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -147,10 +148,10 @@ def test_ctrl_c_stops_cleanly_and_removes_the_incomplete_output(tmp_path):
     assert _snapshot(tmp_path) == before  # neither fit/ nor fit/new is left behind
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the dropped first KeyboardInterrupt
-def test_ctrl_c_raised_inside_a_garbage_collector_callback_is_delivered_again(capsys):
+def test_ctrl_c_raised_inside_a_garbage_collector_callback_is_delivered_again(capsys, monkeypatch):
     """Python drops an exception raised in a gc callback (JAX registers one): a Ctrl-C that
-    lands there must still stop the command, by its delivery again a second later."""
+    lands there must still stop the command, by its delivery again a second later, and the
+    dropped one is not reported ("Exception ignored in ...", with a traceback)."""
     from jaxsv.cli import _interruptible, _run
     from jaxsv.cli.common import EXIT_INTERRUPTED
 
@@ -170,8 +171,11 @@ def test_ctrl_c_raised_inside_a_garbage_collector_callback_is_delivered_again(ca
             time.sleep(0.01)
         return 0
 
+    reported = []
+    monkeypatch.setattr(sys, "unraisablehook", reported.append)
     start = time.monotonic()
     with _interruptible() as handled:
         status = _run(command, SimpleNamespace(), (), (), handled)
     assert status == EXIT_INTERRUPTED and time.monotonic() - start < 5.0
     assert capsys.readouterr().err.strip().splitlines()[-1] == "jaxsv: interrupted"
+    assert reported == [] and sys.unraisablehook == reported.append  # not reported; the hook restored

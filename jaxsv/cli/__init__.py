@@ -102,11 +102,19 @@ def _interruptible():
     again each second until :func:`main` has handled one. Python drops an exception raised where
     it cannot propagate -- a garbage-collector callback (JAX's ``_xla_gc_callback``), a
     ``__del__`` -- and a fit interrupted there ran on to its end (seen under load in
-    tests/test_cli_refusals.py). Yields the event :func:`main` sets once it has handled one."""
+    tests/test_cli_refusals.py). Python also prints such a dropped interrupt with its traceback
+    ("Exception ignored in ..."); as it is delivered again, it is not printed. Yields the event
+    :func:`main` sets once it has handled one."""
     handled = threading.Event()
     if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
         yield handled
         return
+
+    report_unraisable = sys.unraisablehook
+
+    def unraisable(info):
+        if not isinstance(info.exc_value, KeyboardInterrupt):
+            report_unraisable(info)
 
     def again():
         if not handled.is_set():
@@ -119,11 +127,13 @@ def _interruptible():
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGINT, interrupt)
+    sys.unraisablehook = unraisable
     try:
         yield handled
     finally:
         handled.set()
         signal.signal(signal.SIGINT, previous)
+        sys.unraisablehook = report_unraisable
 
 
 def main(argv=None) -> int:
