@@ -40,8 +40,9 @@ COMMANDS = {  # name -> arguments; {run} names the run's own output (a command n
 QUICK = ("simulate", "bode")
 
 
-def _jaxsv(args, folder: Path, cache: Path) -> float:
-    """Wall seconds of ``jaxsv ARGS`` in a new process in ``folder`` with the cache ``cache``."""
+def _jaxsv(args, folder: Path, cache) -> float:
+    """Wall seconds of ``jaxsv ARGS`` in a new process in ``folder`` with the cache ``cache``
+    (a folder, or ``"off"``)."""
     env = {**os.environ, compile_cache.ENV: str(cache)}
     start = time.perf_counter()
     r = subprocess.run([sys.executable, "-c", "import sys; from jaxsv.cli import main; sys.exit(main(sys.argv[1:]))", *args],
@@ -58,7 +59,7 @@ def main() -> None:
     names = list(QUICK) if ap.parse_args().quick else list(COMMANDS)
     with tempfile.TemporaryDirectory(prefix="jaxsv-benchmark-cli-") as tmp:
         folder = Path(tmp)
-        _jaxsv(["example-data", "bench"], folder, folder / "unused-cache")
+        _jaxsv(["example-data", "bench"], folder, "off")  # the records, no cache
         print(f"{'command':10s} {'first call':>11s} {'second process':>15s}   (s, wall, one process each)")
         rows = []
         for name in names:

@@ -727,8 +727,9 @@ def _joint(model, b, best, aux, healthy=None) -> _Searched:
     the Jacobian ``J`` in all coordinates the interval (``(J^T J)^-1``): the baseline's own
     uncertainty carried into the fault's. The step is kept within :data:`_JOINT_RADIUS` (a
     hypothesis that needs the baseline moved further is far behind the best anyway). A step that
-    would take a fault's magnitude out of its physical range is taken with the magnitudes held. Rows without a Jacobian (outside the
-    physical range: the nested 'no fault' point) take 'no fault''s joint point, ``healthy``
+    would take a fault's magnitude out of its physical range is taken with the magnitudes held.
+    Rows without a Jacobian (outside the physical range: the nested 'no fault' point) take 'no
+    fault''s joint point, ``healthy``
     (``(z without the fault coordinates, residuals)``; default: row ``best[0]`` of this batch)."""
     idx, q = np.asarray(aux.idx), aux.basis.shape[2]
     Z = _full(aux, b.z)
