@@ -18,7 +18,10 @@ interfaces every valve family implements, :mod:`~jaxsv.family` the family record
 layers read; :mod:`~jaxsv.faults` transforms parameter sets; :mod:`~jaxsv.signals` drives inputs.
 """
 
+from . import xla_options
 from .lazy import lazy_package
+
+xla_options.apply()  # before JAX's first computation: XLA reads XLA_FLAGS once (jaxsv/xla_options.py)
 
 # names load on first use, so that a command which needs no JAX (``jaxsv inspect``) starts
 # without importing it: ``import jaxsv`` costs milliseconds

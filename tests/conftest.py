@@ -4,9 +4,9 @@ One persistent compilation cache serves the whole run: a folder made for it in t
 directory, shared by the pytest-xdist workers (they inherit its name from the controller) and
 by the command-line calls, in process and in subprocesses (``JAXSV_COMPILATION_CACHE`` names
 it), and removed when the run ends. A program compiled by one test file loads in a later one
-instead of compiling again (each file's programs are freed when it ends, see below); the
-user's own cache (``~/.cache/jaxsv``) is never touched. tests/test_compile_cache.py tests the
-command line's cache on folders of its own.
+instead of compiling again (in another worker, or after this worker freed its programs, see
+below); the user's own cache (``~/.cache/jaxsv``) is never touched.
+tests/test_compile_cache.py tests the command line's cache on folders of its own.
 
 Two tiers beyond the fast one (``-m 'not slow'``): the default run, and ``--extended``, which adds
 the tests marked ``extended`` -- heavy variants of a check that a cheaper default test already
@@ -38,17 +38,31 @@ from jaxsv import compile_cache  # noqa: E402
 compile_cache.enable()  # the run's folder, as every command-line call of the run will use it
 
 
+def _memory_mappings() -> tuple[int, int] | None:
+    """``(mappings held by this process, the kernel's vm.max_map_count)``, or ``None`` where
+    ``/proc`` does not say (not Linux)."""
+    try:
+        with open("/proc/self/maps") as maps, open("/proc/sys/vm/max_map_count") as limit:
+            return sum(1 for _ in maps), int(limit.read())
+    except (OSError, ValueError):
+        return None
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs():
-    """Free each test file's compiled programs when it ends. Every XLA:CPU executable holds a
-    few memory mappings of JIT code, and a worker that kept the whole suite's (56,600 mappings
-    seen near the end of a default run) reaches the kernel's ``vm.max_map_count`` of 65,530:
-    LLVM's next code allocation fails and the worker dies in ``backend_compile_and_load``
-    with a segmentation fault. ``jax.clear_caches`` drops them (300 small programs: 970
-    mappings, all returned)."""
+    """Free the compiled programs when a test file ends and this worker holds more than half
+    of the kernel's memory-mapping limit (every file's end where ``/proc`` does not say).
+    Every XLA:CPU executable holds a few memory mappings of JIT code, and a worker that kept
+    the whole suite's (56,600 mappings seen near the end of a default run) reaches the
+    kernel's ``vm.max_map_count`` of 65,530: LLVM's next code allocation fails and the
+    worker dies in ``backend_compile_and_load`` with a segmentation fault.
+    ``jax.clear_caches`` drops them (300 small programs: 970 mappings, all returned). Below
+    that, a later file reuses what an earlier one traced and compiled in this worker."""
     yield
-    jax.clear_caches()
-    gc.collect()
+    held = _memory_mappings()
+    if held is None or 2 * held[0] > held[1]:
+        jax.clear_caches()
+        gc.collect()
 
 
 @pytest.fixture(scope="session")

@@ -92,8 +92,9 @@ def test_vmapped_batch_equals_python_loop(ol, p, sweep):
         one = stepped_sine(ol, p, jnp.array([f]), AMPS[pick], input="current", output="x_v", amplitudes="vmap")
         assert one.gain.shape == (2, 1) and bool(np.all(one.ok))
         got, ref = np.asarray(one.gain[:, 0]), np.asarray(sweep.gain[pick, i])
-        np.testing.assert_allclose(np.abs(got / ref - 1.0), 0.0, atol=3e-7, err_msg=f"{f} Hz")  # adaptive steps differ
-        np.testing.assert_allclose(np.asarray(one.thd[:, 0]), np.asarray(sweep.thd[pick, i]), rtol=1e-5, atol=1e-9)
+        # adaptive steps differ (a batch takes its own): two rtol 1e-6 solves agree to about their tolerance
+        np.testing.assert_allclose(np.abs(got / ref - 1.0), 0.0, atol=1e-6, err_msg=f"{f} Hz")
+        np.testing.assert_allclose(np.asarray(one.thd[:, 0]), np.asarray(sweep.thd[pick, i]), rtol=1e-5, atol=1e-6)  # 1e-6: their noise floor
 
 
 def test_failed_frequencies_are_flagged(ol, p, sweep):
