@@ -729,8 +729,8 @@ def _joint(model, b, best, aux, healthy=None) -> _Searched:
     hypothesis that needs the baseline moved further is far behind the best anyway). A step that
     would take a fault's magnitude out of its physical range is taken with the magnitudes held.
     Rows without a Jacobian (outside the physical range: the nested 'no fault' point) take 'no
-    fault''s joint point, ``healthy``
-    (``(z without the fault coordinates, residuals)``; default: row ``best[0]`` of this batch)."""
+    fault''s joint point, ``healthy`` (``(z without the fault coordinates, residuals)``;
+    default: row ``best[0]`` of this batch)."""
     idx, q = np.asarray(aux.idx), aux.basis.shape[2]
     Z = _full(aux, b.z)
     if not model.calibrated:
