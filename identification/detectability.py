@@ -32,6 +32,7 @@ from jaxsv import parameters as P
 from jaxsv.faults import get_fault, list_faults
 
 from .diagnosis import Nuisance
+from .experiments import residuals_of, shared_models
 
 __all__ = ["Detectability", "detectability", "DetectabilityMap", "detectability_map", "TestDesign", "design_test",
            "TestSeparation", "separating_test", "command_variants", "log_sensitivities"]
@@ -46,6 +47,7 @@ class _Sensitivity(eqx.Module):
     faults: tuple = eqx.field(static=True)
     nuisance: tuple = eqx.field(static=True)
     sigma: jnp.ndarray
+    shared: tuple = eqx.field(static=True, default=None)  # experiments sharing one model evaluation (shared_models)
 
     def __call__(self, params, v):
         p = params
@@ -54,7 +56,7 @@ class _Sensitivity(eqx.Module):
         K = len(self.faults)
         for j, name in enumerate(self.nuisance):
             p = P.replace(p, name, P.get(p, name) + self.sigma[j] * v[K + j])
-        return jnp.concatenate([e.residuals(p) for e in self.experiments])
+        return residuals_of(self.experiments, p, self.shared)
 
 
 @eqx.filter_jit
@@ -126,7 +128,7 @@ def _setup(params, experiments, faults, nuisance):
     if nuisance is not None and not isinstance(nuisance, Nuisance):
         nuisance = Nuisance(dict(nuisance))
     nn, _, sigma = (nuisance or Nuisance({})).arrays(params)
-    model = _Sensitivity(tuple(experiments), names, nn, jnp.asarray(sigma))
+    model = _Sensitivity(tuple(experiments), names, nn, jnp.asarray(sigma), shared_models(experiments))
     n = int(sum(e.size for e in experiments))
     return names, model, n
 
@@ -227,7 +229,7 @@ def log_sensitivities(params, experiments: Sequence, names: Sequence[str]) -> np
     """``d r / d ln theta`` of the noise-scaled residuals of ``experiments`` with respect to the
     parameters ``names`` at ``params`` (columns in the order of ``names``)."""
     values = jnp.asarray([P.get(params, n) for n in names], dtype=float)
-    return np.asarray(_jacobian(_Sensitivity(tuple(experiments), (), tuple(names), values), params))
+    return np.asarray(_jacobian(_Sensitivity(tuple(experiments), (), tuple(names), values, shared_models(experiments)), params))
 
 
 def _scaled_signal(sig, factor):

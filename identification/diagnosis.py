@@ -90,7 +90,7 @@ import numpy as np
 from jaxsv import parameters as P
 from jaxsv.faults import fmea_prior, get_fault, list_faults
 
-from .experiments import with_adjoint
+from .experiments import residuals_of, shared_models, with_adjoint
 from .fit import CONVERGED, FitError, _residuals_and_jacobian, _trust_region_step, evaluation_error, minimise
 
 __all__ = ["Nuisance", "FaultEstimate", "Hypothesis", "Diagnosis", "Baseline", "diagnose", "estimate_fault", "calibrate_baseline",
@@ -173,6 +173,15 @@ class _Relative(eqx.Module):
     def residuals(self, params):
         return (self.experiment.residuals(params) - self.offset) * self.gain
 
+    def model_key(self):
+        return self.experiment.model_key() if hasattr(self.experiment, "model_key") else None
+
+    def model(self, params):
+        return self.experiment.model(params)
+
+    def residuals_from(self, model, params):
+        return (self.experiment.residuals_from(model, params) - self.offset) * self.gain
+
     @property
     def size(self) -> int:
         return self.experiment.size
@@ -228,6 +237,7 @@ class _Hypotheses(eqx.Module):
     calibrated: tuple = eqx.field(static=True, default=())
     calibrated_value: jnp.ndarray = None
     calibrated_root: jnp.ndarray = None  # L with L L^T the calibrated values' covariance
+    shared: tuple = eqx.field(static=True, default=None)  # experiments sharing one model evaluation (shared_models)
 
     def magnitudes(self, z, idx):
         """All candidate faults' magnitudes (zeros but the hypothesis' own; a discrete fault at
@@ -258,7 +268,7 @@ class _Hypotheses(eqx.Module):
     def __call__(self, u, row: _Row):
         z = row.base + row.basis @ u
         p = self.params_at(z, row.idx)
-        r = jnp.concatenate([e.residuals(p) for e in self.experiments])
+        r = residuals_of(self.experiments, p, self.shared)
         return jnp.concatenate([r, z[row.idx.shape[0]:]])
 
     @property
@@ -559,7 +569,7 @@ def _model(params, experiments, faults, nuisance, baseline=None, offsets=None):
     root = None if not cal else jnp.asarray(_root(np.asarray(baseline.covariance, dtype=float)))
     return _Hypotheses(params, tuple(experiments), tuple(faults), names, jnp.asarray(rng[:, 0]), jnp.asarray(rng[:, 1]),
                        jnp.asarray(scale), jnp.asarray(centre), jnp.asarray(sigma), jnp.asarray(nlo), jnp.asarray(nhi),
-                       jnp.asarray(fixed, dtype=jnp.float64), cal, value, root)
+                       jnp.asarray(fixed, dtype=jnp.float64), cal, value, root, shared_models(experiments))
 
 
 def _nuisance_start(model, params):

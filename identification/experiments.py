@@ -31,7 +31,7 @@ from jaxsv.signals import Sampled
 from jaxsv.simulate import SolverSettings, simulate
 
 __all__ = ["OUTPUT_OF", "TimeDomain", "FrequencyDomain", "StaticCurveExperiment", "fit_settings", "with_adjoint",
-           "noise_from_differences"]
+           "noise_from_differences", "shared_models", "residuals_of"]
 
 OUTPUT_OF = {
     "current": "current",
@@ -181,6 +181,33 @@ def with_adjoint(experiment, adjoint: str):
     return eqx.tree_at(lambda e: e.settings, experiment, settings, is_leaf=lambda x: x is None)
 
 
+def shared_models(experiments) -> tuple[int, ...]:
+    """For each experiment, the index of the first one whose model evaluation it shares (its own
+    where none): experiments with equal ``model_key()`` (static curves and sweeps; computed here,
+    concretely, so call it outside a trace) evaluate their model once in :func:`residuals_of`."""
+    first, out = {}, []
+    for k, e in enumerate(experiments):
+        key = e.model_key() if hasattr(e, "model_key") else None  # None: shares with none
+        out.append(k if key is None else first.setdefault(key, k))
+    return tuple(out)
+
+
+def residuals_of(experiments, params, shared=None):
+    """Every experiment's residuals at ``params``, concatenated in order; with ``shared`` (of
+    :func:`shared_models`), the experiments of one group read one model evaluation (a sweep's
+    pressure and leakage: one continuation of steady states, not two)."""
+    shared = tuple(range(len(experiments))) if shared is None else shared
+    models, parts = {}, []
+    for k, e in enumerate(experiments):
+        if shared.count(shared[k]) == 1:
+            parts.append(e.residuals(params))
+            continue
+        if shared[k] not in models:
+            models[shared[k]] = experiments[shared[k]].model(params)
+        parts.append(e.residuals_from(models[shared[k]], params))
+    return jnp.concatenate(parts)
+
+
 def noise_from_differences(y) -> float:
     """Noise standard deviation of a smooth signal plus white noise, from its second
     differences: ``std(y[k+1] - 2 y[k] + y[k-1]) / sqrt(6)`` (robustly, by the MAD), floored at
@@ -296,14 +323,22 @@ class StaticCurveExperiment(eqx.Module):
         self.x, self.y, self.noise = jnp.asarray(xs), jnp.asarray(y, dtype=float), jnp.asarray(noise, dtype=float)
         self.nodes, self.index = jnp.asarray(nodes), jnp.asarray(index.reshape(-1))
 
+    def model_key(self):
+        """What the model evaluation (:meth:`model`) depends on besides the parameters, as a
+        hashable (concrete: call it outside a trace): experiments with equal keys share one
+        evaluation (:func:`residuals_of`), e.g. a flow and a pressure curve at the same currents."""
+        inputs = tuple(sorted((k, float(v)) for k, v in self.inputs.items()))
+        return ("steady", self.system, self.drive, self.sweep, inputs, np.asarray(self.nodes).tobytes())
+
     @eqx.filter_jit
-    def steady(self, params):
-        """``(output, ok)`` at each of ``nodes``: the model's steady output [SI] and whether
-        its steady state converged to a physical one. The continuation's steady state ``x*``
-        (no gradient) is followed by one Newton step with gradients, ``x* - J^-1 f(x*, p)`` with
-        ``J`` held constant: at convergence its value is ``x*`` and its derivative the implicit
-        function theorem's ``-J^-1 df/dp`` (as in :func:`jaxsv.analysis.operating_point`). The
-        system's free integrators are held there, as the continuation holds them."""
+    def steady_outputs(self, params):
+        """``(outputs, ok)`` at each of ``nodes``: the model's steady outputs [SI] (name ->
+        array) and whether its steady state converged to a physical one. The continuation's
+        steady state ``x*`` (no gradient) is followed by one Newton step with gradients,
+        ``x* - J^-1 f(x*, p)`` with ``J`` held constant: at convergence its value is ``x*`` and its
+        derivative the implicit function theorem's ``-J^-1 df/dp`` (as in
+        :func:`jaxsv.analysis.operating_point`). The system's free integrators are held there, as
+        the continuation holds them."""
         from jaxsv.analysis.operating_point import _RATE_SCALE
         from jaxsv.analysis.static_curves import physical_pressures, steady_states
         from jaxsv.linalg import solve
@@ -327,23 +362,35 @@ class StaticCurveExperiment(eqx.Module):
             z = x_star / scale
             J = jnp.where(held[:, None], jnp.eye(z.shape[0]), jax.lax.stop_gradient(jax.jacfwd(f)(z, frozen)))
             x = (z - solve(J, jnp.where(held, 0.0, f(z, params)))) * scale
-            out = self.system.outputs(0.0, x, u, params)
-            return out[self.output], physical_pressures(self.system, x, params)
+            return self.system.outputs(0.0, x, u, params), physical_pressures(self.system, x, params)
 
-        y, ok = jax.vmap(one)(self.nodes, jax.lax.stop_gradient(guess.states))
-        return y, ok & guess.ok
+        outputs, ok = jax.vmap(one)(self.nodes, jax.lax.stop_gradient(guess.states))
+        return outputs, ok & guess.ok
+
+    def model(self, params):
+        """The model evaluation its residuals read: ``(outputs, ok)`` of :meth:`steady_outputs`."""
+        return self.steady_outputs(params)
+
+    def predict_from(self, model, params):
+        """The model's steady output at each data point [SI] from ``model`` (:meth:`model` at
+        ``params``, its own or an equal-keyed experiment's); NaN where it did not converge."""
+        outputs, ok = model
+        return jnp.where(ok, outputs[self.output], jnp.nan)[self.index]
 
     def predict(self, params):
         """The model's steady output at each data point [SI]; NaN where it did not converge."""
-        y, ok = self.steady(params)
-        return jnp.where(ok, y, jnp.nan)[self.index]
+        return self.predict_from(self.model(params), params)
+
+    def residuals_from(self, model, params):
+        """:meth:`residuals` from a model evaluation (:meth:`predict_from`)."""
+        return (self.predict_from(model, params) + self.offset - self.y) / self.noise
 
     def residuals(self, params):
-        return (self.predict(params) + self.offset - self.y) / self.noise
+        return self.residuals_from(self.model(params), params)
 
     def failure(self, params) -> str | None:
         """Where the model has no converged, physical steady state (``None`` if everywhere)."""
-        _, ok = self.steady(params)
+        _, ok = self.steady_outputs(params)
         bad = np.asarray(self.nodes)[~np.asarray(ok)]
         if not bad.size:
             return None

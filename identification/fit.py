@@ -55,6 +55,7 @@ import numpy as np
 
 from jaxsv.io import bench_unit, in_bench_unit, to_display
 
+from .experiments import residuals_of, shared_models
 from .free import FreeParameters, free_parameters
 
 __all__ = ["FitError", "FitResult", "Identifiability", "fit", "robust_transform"]
@@ -91,10 +92,11 @@ class _Objective(eqx.Module):
     free: FreeParameters = eqx.field(static=True)
     robust: str | None = eqx.field(static=True)
     robust_c: float = eqx.field(static=True)
+    shared: tuple = eqx.field(static=True, default=None)  # experiments sharing one model evaluation (shared_models)
 
     def __call__(self, z):
         p = self.free.apply(self.params, z)
-        r = jnp.concatenate([e.residuals(p) for e in with_tares(self.experiments, self.free.nuisance(z))])
+        r = residuals_of(with_tares(self.experiments, self.free.nuisance(z)), p, self.shared)
         return robust_transform(r, self.robust, self.robust_c)
 
 
@@ -492,7 +494,7 @@ def fit(
         raise ValueError("no experiments to fit")
     t_start = time.perf_counter()
     fp = free_parameters(params, list(free), bounds, nuisance=_tares(experiments))
-    obj = _Objective(params, tuple(experiments), fp, robust, float(robust_c))
+    obj = _Objective(params, tuple(experiments), fp, robust, float(robust_c), shared_models(experiments))
     z0 = fp.z(fp.values(params))
     Z = jnp.asarray(_starts(fp, z0, starts, seed))
     S, p = Z.shape
@@ -506,7 +508,7 @@ def fit(
     if not ok0[0]:
         raise FitError(evaluation_error(experiments, fp.apply(params, jnp.asarray(z0)), "the starting parameters"))
     experiments, R, choices = _choose_polarity(experiments, R, robust)
-    obj = _Objective(params, tuple(experiments), fp, robust, float(robust_c))
+    obj = _Objective(params, tuple(experiments), fp, robust, float(robust_c), shared_models(experiments))
     R_start = R[0].copy()
     reversed_ = _opposite(experiments, R[0]) if robust is None else []
     for line in reversed_:

@@ -142,15 +142,29 @@ class SweepExperiment(StaticCurveExperiment):
         """The sensor's time constant [s]: the parameter set's ``sensor_lag.tau``, else ``tau``."""
         return getattr(params, LAG_SECTION).tau if hasattr(params, LAG_SECTION) else self.tau
 
+    def model_key(self):
+        """:meth:`StaticCurveExperiment.model_key` for a sweep: the model is the steady state at
+        the recorded current through the friction play, so sweeps of one recording (a pressure
+        and a leakage) share it, whatever their outputs and lags."""
+        return ("sweep", self.system, self.drive, self.friction, self.velocity, self.position, np.asarray(self.x).tobytes())
+
+    @eqx.filter_jit
+    def model(self, params):
+        """``(outputs, ok)``: the steady outputs [SI] at every sample's current through the play."""
+        i_eff = play(self.x, self.half_width(params))
+        return eqx.tree_at(lambda e: e.nodes, self, i_eff).steady_outputs(valve_part(params))
+
+    def predict_from(self, model, params):
+        """The model's reading at ``times`` [SI] from ``model`` (:meth:`model`); NaN from the
+        first sample whose steady state did not converge to a physical one (the lag carries it on)."""
+        outputs, ok = model
+        y = jnp.where(ok, outputs[self.output], jnp.nan)
+        return first_order_lag(self.times, y, self.lag(params)) if self.lagged else y
+
     @eqx.filter_jit
     def predict(self, params):
-        """The model's reading at ``times`` [SI]; NaN from the first sample whose steady state
-        did not converge to a physical one (the lag carries it on)."""
-        valve = valve_part(params)
-        i_eff = play(self.x, self.half_width(params))
-        y, ok = eqx.tree_at(lambda e: e.nodes, self, i_eff).steady(valve)
-        y = jnp.where(ok, y, jnp.nan)
-        return first_order_lag(self.times, y, self.lag(params)) if self.lagged else y
+        """The model's reading at ``times`` [SI] (:meth:`predict_from`)."""
+        return self.predict_from(self.model(params), params)
 
     def failure(self, params) -> str | None:
         """Where the model has no converged, physical steady state on the sweep (``None`` if everywhere)."""

@@ -12,8 +12,9 @@ import pytest
 import scipy.signal
 
 import jaxsv
+from identification.experiments import shared_models
 from identification.readers import write_bench_csv
-from identification.sweeps import friction_offset, play
+from identification.sweeps import SweepExperiment, friction_offset, play
 from jaxsv import cli, family
 from jaxsv import parameters as P
 from jaxsv.analysis.static_curves import steady_states
@@ -52,6 +53,20 @@ def test_play_follows_a_triangle_a_half_width_behind_and_waits_out_a_reversal():
     np.testing.assert_allclose(out[falling], i[falling] + h, atol=1e-15)
     stuck = (t > 2.0) & (t < 2.19)  # after the reversal the current must move 2 h before the output does
     np.testing.assert_allclose(out[stuck], 1e-3 - h, atol=1e-15)
+
+
+def test_outputs_of_one_recording_share_its_steady_states(moog31):
+    """A sweep's pressure and its lagged leakage are one model evaluation in a fit (the same
+    currents through the same play); another recording's currents are another."""
+    blocked = family.get_family(moog31).bench_systems()[1]
+    t = np.linspace(0.0, 4.0, 41)
+    i = 1e-3 * (1 - np.abs(t - 2.0))
+    pressure = SweepExperiment(blocked, "current", "P_L", t, i, 1e6 * i, 1e5, name="pressure")
+    leakage = SweepExperiment(blocked, "current", "Q_supply", t, i, np.full(41, 1e-5), 1e-7, lagged=True, tau=1.0,
+                              name="leakage")
+    other = SweepExperiment(blocked, "current", "P_L", t, 0.5 * i, 5e5 * i, 1e5, name="other recording")
+    assert shared_models([pressure, leakage, other]) == (0, 0, 2)
+    assert shared_models([leakage, pressure]) == (0, 0)
 
 
 def test_friction_offset_is_what_a_simulated_sliding_spool_lags(moog31):

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import jaxsv
-from identification.experiments import StaticCurveExperiment
+from identification.experiments import StaticCurveExperiment, residuals_of, shared_models
 from identification.fit import FitError, _Objective, _value_and_jacobian, fit
 from identification.free import free_parameters
 from jaxsv.linalg import solve
@@ -113,6 +113,25 @@ def test_static_experiment_solves_each_distinct_current_once_and_refuses_non_con
     assert "no converged, physical steady state at 3 of 41 current values (from 0.022 to 0.025 A)" in e.failure(moog31)
     with pytest.raises(FitError, match="'flow': no converged, physical steady state at 3 of 41"):
         fit(moog31, [e], ["ports.w"], max_iterations=2)
+
+
+def test_curves_at_the_same_currents_share_one_continuation_of_steady_states(moog31, flow_system, monkeypatch):
+    i = np.linspace(-4e-3, 4e-3, 9)
+    flow = StaticCurveExperiment(flow_system, "current", "Q_L", i, 2.0e-2 * i, 1e-6, name="flow")
+    leak = StaticCurveExperiment(flow_system, "current", "Q_supply", i[::-1], np.full(9, 1e-5), 1e-7, name="leakage")
+    other = StaticCurveExperiment(flow_system, "current", "Q_L", 0.5 * i, 1.0e-2 * i, 1e-6, name="flow, other currents")
+    es = (flow, leak, other)
+    shared = shared_models(es)
+    assert shared == (0, 0, 2)  # the same currents in another order share; other currents do not
+    calls = []
+    model = StaticCurveExperiment.model
+    monkeypatch.setattr(StaticCurveExperiment, "model", lambda self, p: calls.append(self.name) or model(self, p))
+    jax.make_jaxpr(lambda p: residuals_of(es, p, shared))(moog31)
+    assert calls == ["flow", "flow, other currents"]
+    monkeypatch.undo()
+    ours = jax.jit(lambda p: residuals_of(es[:2], p, shared[:2]))(moog31)  # one continuation for both
+    assert ours.shape == (18,) and np.all(np.isfinite(ours))
+    np.testing.assert_allclose(ours[9:], leak.residuals(moog31), rtol=1e-12, atol=1e-9)  # its own continuation
 
 
 def _eng(v):
