@@ -54,6 +54,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxsv.io import bench_unit, in_bench_unit, to_display
+from jaxsv.program_cache import persistent_jit
 
 from .experiments import residuals_of, shared_models
 from .free import FreeParameters, free_parameters
@@ -189,7 +190,7 @@ def _value_and_jacobian(obj, z, *a):
     return r[0], J
 
 
-@eqx.filter_jit
+@persistent_jit  # the command line's largest program: a second process loads it instead of tracing it
 def _evaluate(obj, z, aux, rows, jacobian: bool):
     return _by_row(functools.partial(_value_and_jacobian, obj) if jacobian else obj, z, aux, rows)
 

@@ -22,6 +22,8 @@ import os
 import sys
 from pathlib import Path
 
+from . import program_cache
+
 __all__ = ["ENV", "cache_dir", "enable"]
 
 ENV = "JAXSV_COMPILATION_CACHE"
@@ -49,16 +51,19 @@ def enable() -> Path | None:
     its folder cannot be made (then a one-line note on stderr, and jaxsv runs without it)."""
     directory = cache_dir()
     if directory is None:
+        program_cache.enable(None)
         return None
     try:
         directory.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         print(f"jaxsv: note: no compilation cache ({directory}: {e.strerror or e}); set {ENV}=off to silence this",
               file=sys.stderr)
+        program_cache.enable(None)
         return None
     import jax
 
     jax.config.update("jax_compilation_cache_dir", str(directory))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    program_cache.enable(directory / "programs")  # and the traced programs, so a second process skips tracing
     return directory

@@ -33,6 +33,7 @@ import numpy as np
 from ._solve import _SOLVERS, _integrate, _stop_time
 from .discrete_adjoint import adjoint_states
 from .parameters import _as_float, require_x64
+from .program_cache import persistent_jit
 from .signals import Constant, Signal
 from .system import System
 from .variational import differentiable_states
@@ -183,7 +184,7 @@ def _is_traced(tree) -> bool:
     return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(tree))
 
 
-@eqx.filter_jit
+@persistent_jit  # a second process loads it instead of tracing it (jaxsv.program_cache)
 def _solve(system, params, inputs, ts, x0, jumps, settings, throw):
     if settings.adjoint in ("sensitivity", "tangent"):
         xs, result, num_steps, num_rejected = differentiable_states(system, params, inputs, ts, x0, jumps, settings, throw)

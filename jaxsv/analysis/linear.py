@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..linalg import solve
+from ..program_cache import persistent_jit
 from ..system import System
 from .operating_point import OperatingPoint
 
@@ -126,7 +127,7 @@ def linearize(system: System, params, op: OperatingPoint, *, inputs: Sequence[st
                       ss.input_units)
 
 
-@eqx.filter_jit
+@persistent_jit  # a second process loads it instead of tracing it (jaxsv.program_cache)
 def _linearize(system, params, x0, u_op, inputs, outputs):
     u0 = jnp.stack([u_op[n] for n in inputs]) if inputs else jnp.zeros(0)
 

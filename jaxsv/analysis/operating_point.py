@@ -24,6 +24,7 @@ import numpy as np
 
 from ..linalg import solve
 from ..parameters import require_x64
+from ..program_cache import persistent_jit
 from ..system import System
 
 __all__ = ["OperatingPoint", "OperatingPointError", "operating_point", "constant_inputs", "newton_iterate"]
@@ -106,7 +107,7 @@ def _newton(residual, z0, args, rtol, atol, max_steps):
     return z - step, converged, steps
 
 
-@eqx.filter_jit
+@persistent_jit  # a second process loads it instead of tracing it (jaxsv.program_cache)
 def _solve(system, params, u, x0, target, mask, rtol, atol, max_steps):
     scale = jax.lax.stop_gradient(system.state_scales(params))
     z_target = target / scale

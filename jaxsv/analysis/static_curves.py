@@ -39,6 +39,7 @@ import numpy as np
 from .. import family, units
 from ..io import display_unit, to_display
 from ..parameters import require_x64
+from ..program_cache import persistent_jit
 from ..system import System
 from .linear import linearize
 from .operating_point import _RATE_SCALE, OperatingPoint, newton_iterate
@@ -186,7 +187,7 @@ def physical_pressures(system, x, params):
     return jnp.all((p >= lo - tol) & (p <= hi + tol), axis=-1)
 
 
-@eqx.filter_jit
+@persistent_jit  # a second process loads it instead of tracing it (jaxsv.program_cache)
 def _steady_batch(system, params, start: dict, targets: dict):
     return jax.vmap(lambda t: _steady_path(system, params, start, t))(targets)
 
