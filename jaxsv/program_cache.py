@@ -99,10 +99,13 @@ def _fingerprint() -> bytes:
 
 
 class _Recorder(pickle.Pickler):
-    """A pickler that notes the module of every class and function it meets."""
+    """A pickler that notes the module of every class and function it meets. Without a memo
+    (``fast``): equal values give equal bytes, whether or not they are one object (a name
+    that is one string in one process and two equal ones in the next)."""
 
     def __init__(self, file):
         super().__init__(file, protocol=4)
+        self.fast = True
         self.modules = set()
 
     def reducer_override(self, obj):

@@ -154,3 +154,22 @@ def test_code_without_a_source_file_is_never_stored(store):
         del sys.modules[module.__name__]
     np.testing.assert_array_equal(out["y"], [0.0, 5.0, 10.0])
     assert not list(store.iterdir())
+
+
+class Named(eqx.Module):
+    names: tuple = eqx.field(static=True)
+
+    def __call__(self, x):
+        return x * len(self.names)
+
+
+def test_equal_arguments_are_one_key_whether_or_not_they_are_one_object(store):
+    one = "".join(["cur", "rent"])
+    shared = Named((one, one))  # one string object twice
+    equal = Named(("".join(["cur", "rent"]), "".join(["curr", "ent"])))  # two equal ones
+    assert shared.names[0] is shared.names[1] and equal.names[0] is not equal.names[1]
+    TRACES.clear()
+    persistent_jit(_power)(shared, jnp.arange(3.0), 1)
+    out = persistent_jit(_power)(equal, jnp.arange(3.0), 1)  # a later process, where the names are two objects
+    assert TRACES == [1] and len(list(store.iterdir())) == 1
+    np.testing.assert_array_equal(out["y"], [0.0, 2.0, 4.0])

@@ -18,11 +18,11 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 
 from ..linalg import solve
+from ..program_cache import persistent_jit
 from .linear import StateSpace
 
 __all__ = ["frequency_response", "Bode", "bode", "ServoMetrics", "servo_metrics", "default_frequencies"]
@@ -64,7 +64,7 @@ def _response_fn(m: StateSpace, method: str):
     raise ValueError(f"method must be 'solve' or 'modal', got {method!r}")
 
 
-@eqx.filter_jit  # one compiled program per model shape, not one per eager operation (tens of them, ~5 s)
+@persistent_jit  # one program per model shape, not one per eager operation (tens of them, ~5 s); stored (program_cache)
 def frequency_response(ss: StateSpace, freq_Hz, input: str | None = None, output: str | None = None, *, method: str = "solve"):
     """Complex response of one input-output pair at ``freq_Hz`` (SI units of output/input)."""
     h = _response_fn(_siso(ss, input, output), method)
@@ -90,7 +90,7 @@ def _to_bode(freq_Hz, h, h0):
     return Bode(jnp.asarray(freq_Hz), mag, phase, h0)
 
 
-@eqx.filter_jit  # one compiled program per model shape, not one per eager operation (tens of them, ~5 s)
+@persistent_jit  # one program per model shape, not one per eager operation (tens of them, ~5 s); stored (program_cache)
 def bode(ss: StateSpace, freq_Hz, input: str | None = None, output: str | None = None, *, method: str = "solve",
          normalize: bool = True) -> Bode:
     """Bode data of one pair. With ``normalize`` the magnitude and phase are relative to the
@@ -124,7 +124,7 @@ def _refine(fn, f_lo, f_hi, steps: int = 4):
     return jnp.exp(lf)
 
 
-@eqx.filter_jit  # one compiled program per model shape, not one per eager operation (tens of them, ~5 s)
+@persistent_jit  # one program per model shape, not one per eager operation (tens of them, ~5 s); stored (program_cache)
 def servo_metrics(ss: StateSpace, input: str | None = None, output: str | None = None, freq_Hz=None, *,
                   method: str = "solve") -> ServoMetrics:
     """Amplitude and phase bandwidths, resonance peak and steady-state gain of one pair.
