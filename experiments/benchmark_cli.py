@@ -4,7 +4,7 @@ Python process (issue 14, item 6: first call under 20 s, a second process under 
 Each command runs twice on the built-in example (``jaxsv example-data``): first with an empty
 persistent compilation cache (everything traced and compiled: what a newcomer waits for), then
 in a new process with the cache the first one wrote (:mod:`jaxsv.compile_cache`: it loads every
-executable, the time-domain solves included, and still traces and lowers in Python). Wall
+executable, and the largest programs already traced, :mod:`jaxsv.program_cache`). Wall
 time of the whole process, interpreter start and imports included, measured from outside.
 Compare only runs on an idle machine: both sides are one process each.
 

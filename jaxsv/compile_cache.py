@@ -12,8 +12,9 @@ anew; deleting the folder is always safe.
 
 Every executable is held, the time-domain solves included: JAX does not persist an executable
 with a host callback, so jaxsv traces its solves without diffrax's host-callback checks of the
-save times and makes those checks itself (``jaxsv._solve``). What a second process still pays
-is tracing and lowering (Python), not compilation (XLA).
+save times and makes those checks itself (``jaxsv._solve``). The largest programs are also
+kept traced and lowered (:mod:`jaxsv.program_cache`, in ``programs/`` of the same folder), so a
+second process neither traces nor compiles them; what it still traces is the small rest.
 """
 
 from __future__ import annotations

@@ -126,8 +126,8 @@ def _describe(obj) -> tuple[bytes, set]:
 def _code_of(modules) -> bytes:
     """A digest of the source of ``modules`` (those a call's arguments are made of) and of every
     module loaded from outside the installed packages and the standard library (a user's own
-    systems, and what they call); raises ``LookupError`` for a module without a source file
-    (``__main__`` of ``python -c`` or a notebook), whose changes no key would see. jaxsv's own
+    systems, and what they call); raises ``LookupError`` where one of ``modules`` has no source
+    file (a class defined in a notebook or in ``python -c``), whose changes no key would see. jaxsv's own
     packages are left to :func:`_fingerprint`: which of their modules a process has loaded
     depends on what it traced, and a key must not."""
     import sys

@@ -49,7 +49,11 @@ examples:
 
 common options: --output FILE (a file written), --out DIR (fit, diagnose), --output-var NAME (a
 model output), --drive current|voltage [current], --supply-pressure-MPa/-psi, --temperature-C,
---quiet (no progress lines on stderr), --overwrite."""
+--quiet (no progress lines on stderr), --overwrite.
+
+compiled and traced programs are kept in $XDG_CACHE_HOME/jaxsv/ (~/.cache/jaxsv/), so a second
+run of a command skips most of its start-up; JAXSV_COMPILATION_CACHE=DIR keeps them in DIR,
+JAXSV_COMPILATION_CACHE=off keeps none. Deleting the folder is always safe."""
 
 
 PLUGIN_GROUP = "jaxsv.commands"
