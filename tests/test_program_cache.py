@@ -122,22 +122,27 @@ def _user_module(folder, name, formula):
         "class Scale(eqx.Module):\n"
         "    def __call__(self, x):\n"
         f"        return {formula}\n")
-    if str(folder) not in sys.path:
-        sys.path.insert(0, str(folder))
     importlib.invalidate_caches()
     if name in sys.modules:
         return importlib.reload(sys.modules[name])
     return importlib.import_module(name)
 
 
-def test_a_changed_user_module_is_traced_anew(store, tmp_path):
+def test_a_changed_user_module_is_traced_anew(store, tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    name = "jaxsv_probe_user_system"
     x = jnp.arange(3.0)
-    user = _user_module(tmp_path, "jaxsv_probe_user_system", "2.0 * x")
-    TRACES.clear()
-    np.testing.assert_array_equal(persistent_jit(_power)(user.Scale(), x, 1)["y"], [0.0, 2.0, 4.0])
-    user = _user_module(tmp_path, "jaxsv_probe_user_system", "3.0 * x")  # edited, same names
-    np.testing.assert_array_equal(persistent_jit(_power)(user.Scale(), x, 1)["y"], [0.0, 3.0, 6.0])
-    assert TRACES == [1, 1] and len(list(store.iterdir())) == 2
+    try:
+        user = _user_module(tmp_path, name, "2.0 * x")
+        TRACES.clear()
+        np.testing.assert_array_equal(persistent_jit(_power)(user.Scale(), x, 1)["y"], [0.0, 2.0, 4.0])
+        user = _user_module(tmp_path, name, "3.0 * x + 0.0")  # edited (another length: no stale bytecode), same names
+        np.testing.assert_array_equal(persistent_jit(_power)(user.Scale(), x, 1)["y"], [0.0, 3.0, 6.0])
+        assert TRACES == [1, 1] and len(list(store.iterdir())) == 2
+    finally:
+        sys.modules.pop(name, None)
 
 
 def test_code_without_a_source_file_is_never_stored(store):
