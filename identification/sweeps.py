@@ -148,11 +148,14 @@ class SweepExperiment(StaticCurveExperiment):
         and a leakage) share it, whatever their outputs and lags."""
         return ("sweep", self.system, self.drive, self.friction, self.velocity, self.position, np.asarray(self.x).tobytes())
 
+    def _through_play(self, params):
+        """This sweep with its nodes the recorded currents through the friction play [A]."""
+        return eqx.tree_at(lambda e: e.nodes, self, play(self.x, self.half_width(params)))
+
     @eqx.filter_jit
     def model(self, params):
         """``(outputs, ok)``: the steady outputs [SI] at every sample's current through the play."""
-        i_eff = play(self.x, self.half_width(params))
-        return eqx.tree_at(lambda e: e.nodes, self, i_eff).steady_outputs(valve_part(params))
+        return self._through_play(params).steady_outputs(valve_part(params))
 
     def predict_from(self, model, params):
         """The model's reading at ``times`` [SI] from ``model`` (:meth:`model`); NaN from the
@@ -168,8 +171,7 @@ class SweepExperiment(StaticCurveExperiment):
 
     def failure(self, params) -> str | None:
         """Where the model has no converged, physical steady state on the sweep (``None`` if everywhere)."""
-        moved = eqx.tree_at(lambda e: e.nodes, self, play(self.x, self.half_width(params)))
-        return StaticCurveExperiment.failure(moved, valve_part(params))
+        return StaticCurveExperiment.failure(self._through_play(params), valve_part(params))
 
     def with_lag(self, tau) -> SweepExperiment:
         """The same experiment with the lag ``tau`` [s] fixed (to plot a fit's result on the valve's parameters)."""
