@@ -64,9 +64,9 @@ class Fluid(Section):
         E = self.tangent_modulus(T, p)
         pa = smooth_pos(p + P_ATM - _P_ABS_FLOOR, 1e3) + _P_ABS_FLOOR  # absolute, floored smoothly
         n, a = self.polytropic_n, self.air_fraction
-        num = 1.0 + a * (P_ATM / pa) ** (1.0 / n)
-        den = 1.0 + a * P_ATM ** (1.0 / n) * E / (n * pa ** ((n + 1.0) / n))
-        return E * num / den
+        q = (P_ATM / pa) ** (1.0 / n)  # the air's volume fraction relative to its value at P_ATM
+        # P_ATM^(1/n) / pa^((n+1)/n) = q / pa: one power instead of three
+        return E * (1.0 + a * q) / (1.0 + a * q * E / (n * pa))
 
     def density(self, T, p):
         """Density [kg/m^3] at ``T`` [K] and gauge ``p`` [Pa]."""

@@ -70,9 +70,7 @@ def orifice_flow(cd, area, hydraulic_diameter, dp, rho, nu, reynolds_critical):
     """
     c = 0.5 * rho * (reynolds_critical * nu / cd) ** 2  # p_cr * D_h^2 [Pa m^2]
     dh2 = hydraulic_diameter * hydraulic_diameter
-    return cd * area * jnp.sqrt(2.0 / rho) * dp * hydraulic_diameter / (
-        (dp * dp * dh2 * dh2 + c * c) ** 0.25
-    )
+    return cd * area * jnp.sqrt(2.0 / rho) * dp * hydraulic_diameter / _fourth_root(dp * dp * dh2 * dh2 + c * c)
 
 
 def laminar_gap_flow(width, clearance, length, dp, mu):
@@ -110,7 +108,7 @@ def resistance_flow(r_laminar, r_turbulent, dp, r_series=0.0):
         r_series: laminar resistance in series [Pa s/m^3], >= 0.
     """
     x = r_turbulent * dp / (r_laminar * r_laminar)
-    return dp / (r_series + r_laminar * (1.0 + x * x) ** 0.25)
+    return dp / (r_series + r_laminar * _fourth_root(1.0 + x * x))
 
 
 def smooth_stop_force(x, v, x_max, stiffness, damping, width):
@@ -122,11 +120,24 @@ def smooth_stop_force(x, v, x_max, stiffness, damping, width):
     (JAX_NOTES sec. 4, route (a): a smooth penalty rather than events). ``width`` [m] is the
     contact compliance length over which the stop engages; the force opposes penetration.
     """
-    pen_hi = smooth_pos(x - x_max, width)
-    pen_lo = smooth_pos(-x - x_max, width)
-    w_hi = jnp.exp(-jnp.logaddexp(0.0, -(x - x_max) / width))  # logistic weight
-    w_lo = jnp.exp(-jnp.logaddexp(0.0, (x + x_max) / width))
-    return -stiffness * (pen_hi - pen_lo) - damping * v * (w_hi + w_lo)
+    pen_hi, w_hi = _softplus_and_logistic((x - x_max) / width)
+    pen_lo, w_lo = _softplus_and_logistic((-x - x_max) / width)
+    return -stiffness * width * (pen_hi - pen_lo) - damping * v * (w_hi + w_lo)
+
+
+def _softplus_and_logistic(z):
+    """``(softplus(z), logistic(z))``, sharing one ``exp(-|z|)``: ``softplus(z) = max(z, 0) +
+    log1p(exp(-|z|))`` (:func:`smooth_pos` at unit width) and ``logistic(z) = 1 / (1 + exp(-z))``,
+    its derivative, written for every ``z`` without overflow (two transcendental functions
+    instead of five: the solvers evaluate every end stop six times a step)."""
+    e = jnp.exp(-jnp.abs(z))
+    return jnp.maximum(z, 0.0) + jnp.log1p(e), jnp.where(z >= 0.0, 1.0, e) / (1.0 + e)
+
+
+def _fourth_root(x):
+    """``x ** 0.25`` for ``x >= 0`` as two square roots (a power is an exponential of a
+    logarithm: two transcendental functions and more; a square root is one instruction)."""
+    return jnp.sqrt(jnp.sqrt(x))
 
 
 def coulomb_friction(v, force, velocity_width):

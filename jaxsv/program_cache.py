@@ -192,7 +192,7 @@ def persistent_jit(fun):
         dynamic, static = eqx.partition((args, kwargs), eqx.is_array)
         arrays, tree = jax.tree_util.tree_flatten(dynamic)
         if any(isinstance(a, jax.core.Tracer) for a in arrays):  # inside another trace: part of that program
-            return jitted(*args, **kwargs)
+            return fun(*args, **kwargs)
         avals = tuple((tuple(a.shape), str(a.dtype), bool(getattr(a, "weak_type", False))) for a in arrays)
         static_leaves, static_tree = jax.tree_util.tree_flatten(static)
         try:
