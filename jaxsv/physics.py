@@ -9,6 +9,7 @@ Every component calls these; none re-implements them. All are pure, differentiab
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 __all__ = [
@@ -125,13 +126,23 @@ def smooth_stop_force(x, v, x_max, stiffness, damping, width):
     return -stiffness * width * (pen_hi - pen_lo) - damping * v * (w_hi + w_lo)
 
 
+@jax.custom_jvp
 def _softplus_and_logistic(z):
     """``(softplus(z), logistic(z))``, sharing one ``exp(-|z|)``: ``softplus(z) = max(z, 0) +
     log1p(exp(-|z|))`` (:func:`smooth_pos` at unit width) and ``logistic(z) = 1 / (1 + exp(-z))``,
     its derivative, written for every ``z`` without overflow (two transcendental functions
-    instead of five: the solvers evaluate every end stop six times a step)."""
+    instead of five: the solvers evaluate every end stop six times a step). The derivatives are
+    given exactly (``softplus' = logistic``, ``logistic' = logistic (1 - logistic)``): autodiff
+    through ``|z|`` and ``max`` would be wrong at ``z = 0``."""
     e = jnp.exp(-jnp.abs(z))
     return jnp.maximum(z, 0.0) + jnp.log1p(e), jnp.where(z >= 0.0, 1.0, e) / (1.0 + e)
+
+
+@_softplus_and_logistic.defjvp
+def _softplus_and_logistic_jvp(primals, tangents):
+    (z,), (dz,) = primals, tangents
+    sp, lg = _softplus_and_logistic(z)
+    return (sp, lg), (lg * dz, lg * (1.0 - lg) * dz)
 
 
 def _fourth_root(x):

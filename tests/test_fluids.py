@@ -39,3 +39,18 @@ def test_iso_vg_32_at_seed_001_temperature():
 def test_presets_by_name():
     assert fluids.FLUIDS["10#"]().name == "MIL-H-5606"
     assert fluids.FLUIDS["ISO-VG-32"]().name == "ISO VG 32"
+
+
+def test_bulk_modulus_is_the_documented_entrained_air_formula():
+    """``beta = E (1 + a (p_a/p)^(1/n)) / (1 + a p_a^(1/n) E / (n p^((n+1)/n)))`` at the
+    absolute pressure ``p`` (the module docstring), from near vacuum to 35 MPa and -40 to 120 C."""
+    from jaxsv.physics import smooth_pos
+
+    f = fluids.mil_h_5606(air_fraction=0.01)
+    n, a, pa = f.polytropic_n, f.air_fraction, fluids.P_ATM
+    for T in (C - 40.0, C + 40.0, C + 120.0):
+        for p in (-0.09e6, 0.0, 1e5, 3.45e6, 20.7e6, 35e6):
+            E = f.tangent_modulus(T, p)
+            p_abs = smooth_pos(p + pa - fluids._P_ABS_FLOOR, 1e3) + fluids._P_ABS_FLOOR
+            expected = E * (1 + a * (pa / p_abs) ** (1 / n)) / (1 + a * pa ** (1 / n) * E / (n * p_abs ** ((n + 1) / n)))
+            np.testing.assert_allclose(f.bulk_modulus(T, p), expected, rtol=1e-13)

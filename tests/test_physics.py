@@ -66,6 +66,35 @@ def test_stop_force_engages_only_beyond_the_stop():
     assert np.isfinite(gx) and np.isfinite(gv)
 
 
+def test_stop_force_is_the_documented_softplus_penalty_and_logistic_damper():
+    """The stop's shared-exponential form equals its definition, written with logaddexp, from
+    far inside the stroke to deep in the stop (no overflow at |z| = 1e3), and so does its
+    derivative."""
+    k, c, w, xm = 1e7, 100.0, 1e-6, 3e-4
+    x = jnp.concatenate([jnp.linspace(-xm - 1e-3, xm + 1e-3, 2001), xm + w * jnp.linspace(-40.0, 40.0, 801)])
+    v = 0.05
+
+    def definition(x, v):
+        pen = w * jnp.logaddexp(jnp.stack([(x - xm) / w, (-x - xm) / w]), 0.0)
+        weights = jnp.exp(-jnp.logaddexp(0.0, jnp.stack([-(x - xm) / w, (x + xm) / w])))
+        return -k * (pen[0] - pen[1]) - c * v * (weights[0] + weights[1])
+
+    f = physics.smooth_stop_force
+    np.testing.assert_allclose(f(x, v, xm, k, c, w), definition(x, v), rtol=1e-13, atol=1e-13 * k * w)
+    gx = jax.vmap(jax.grad(lambda xx: f(xx, v, xm, k, c, w)))(x)
+    np.testing.assert_allclose(gx, jax.vmap(jax.grad(lambda xx: definition(xx, v)))(x), rtol=1e-12, atol=1e-12 * k)
+
+
+def test_fourth_roots_of_the_orifice_laws():
+    """The transition laws' fourth roots (two square roots) equal ``** 0.25``."""
+    dp = jnp.concatenate([-jnp.logspace(-2, 8, 200), jnp.logspace(-2, 8, 200)])
+    c = 0.5 * RHO * (RE * NU / CD) ** 2
+    expected = CD * AREA * jnp.sqrt(2.0 / RHO) * dp * DH / (dp * dp * DH**4 + c * c) ** 0.25
+    np.testing.assert_allclose(q(dp), expected, rtol=1e-14)
+    np.testing.assert_allclose(physics.resistance_flow(2e9, 3e13, dp, 1e8), dp / (1e8 + 2e9 * (1 + (3e13 * dp / 4e18) ** 2) ** 0.25),
+                               rtol=1e-14)
+
+
 def test_chamber_pressure_rate_is_continuity():
     assert physics.chamber_pressure_rate(1.5e9, 1e-6, 2e-6, 0.5e-6) == pytest.approx(1.5e9 / 1e-6 * 1.5e-6)
 
