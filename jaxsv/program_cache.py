@@ -23,10 +23,11 @@ What a stored program depends on is in its key, so a stale one is never read:
 * the versions of JAX, jaxlib, equinox, diffrax, lineax and optimistix, JAX's numeric settings,
   ``XLA_FLAGS``, ``EQX_ON_ERROR``, the backend and its device count.
 
-A call that cannot be stored (an argument that does not pickle, a traced argument inside
-another transformation, a program JAX cannot export, a process with several devices) runs as
-:func:`equinox.filter_jit` would; the store only ever saves time, and deleting it is always
-safe. Its files are Python pickles, read only from the user's own cache folder.
+A call that cannot be stored (an argument that does not pickle, a program JAX cannot export,
+a process with several devices) runs as :func:`equinox.filter_jit` would; a call inside another
+trace (``grad``, ``vmap``, an outer ``jit``) is traced inline as part of that program (a nested
+``jit`` would be differentiated and batched as a whole program afterwards: the diagnosis'
+program traced 3 s longer). The store only ever saves time, and deleting it is always safe. Its files are Python pickles, read only from the user's own cache folder.
 """
 
 from __future__ import annotations
@@ -191,7 +192,7 @@ def persistent_jit(fun):
             return jitted(*args, **kwargs)
         dynamic, static = eqx.partition((args, kwargs), eqx.is_array)
         arrays, tree = jax.tree_util.tree_flatten(dynamic)
-        if any(isinstance(a, jax.core.Tracer) for a in arrays):  # inside another trace: part of that program
+        if any(isinstance(a, jax.core.Tracer) for a in arrays):  # inside another trace: inline, part of that program
             return fun(*args, **kwargs)
         avals = tuple((tuple(a.shape), str(a.dtype), bool(getattr(a, "weak_type", False))) for a in arrays)
         static_leaves, static_tree = jax.tree_util.tree_flatten(static)

@@ -31,11 +31,20 @@ def test_bode_writes_csv_and_reports_the_bandwidths(tmp_path, capsys):
 
 def test_bode_refuses_a_singular_and_warns_of_an_unstable_linearisation(tmp_path, capsys):
     """A broken feedback spring has no steady-state gain (exit 1, as 'jaxsv datasheet'); 125 x the
-    rated current is an unstable operating point (a warning, the data still written)."""
+    rated current is an unstable operating point (a warning, the data still written).
+
+    Without the spring the spool's steady states are a near-continuum (the Jacobian's smallest
+    eigenvalue 1e-9 of its largest): whether Newton's steps along it meet their tolerance within
+    their cap is decided by rounding (measured: with the orifice laws' fourth roots written as
+    powers, after 60 of its 64 steps; as two square roots, not within 256, at a residual of
+    1e-14). Either way the command refuses, naming the missing restoring force, and writes
+    nothing."""
     out = tmp_path / "b.csv"
     assert cli.main(["bode", "--fault", "feedback_spring_loss=1", "--points", "60", "--output", str(out)]) == 1
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].startswith("jaxsv: error: the linearisation at current = 0 mA is singular") and not out.exists()
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    singular = last.startswith("jaxsv: error: the linearisation at current = 0 mA is singular") and "feedback spring" in last
+    no_steady_state = last.startswith("jaxsv: error: no steady state found") and "without a feedback spring" in last
+    assert (singular or no_steady_state) and not out.exists(), last
     assert cli.main(["bode", "--at", "1000", "--points", "60", "--output", str(out)]) == 0
     text, err = capsys.readouterr()
     assert "current = 1000 mA is 125 x the rated current" in err and "is unstable (mode" in err
