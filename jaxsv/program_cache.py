@@ -27,7 +27,8 @@ A call that cannot be stored (an argument that does not pickle, a program JAX ca
 a process with several devices) runs as :func:`equinox.filter_jit` would; a call inside another
 trace (``grad``, ``vmap``, an outer ``jit``) is traced inline as part of that program (a nested
 ``jit`` would be differentiated and batched as a whole program afterwards: the diagnosis'
-program traced 3 s longer). The store only ever saves time, and deleting it is always safe. Its files are Python pickles, read only from the user's own cache folder.
+program traced 3 s longer). The store only ever saves time, and deleting it is always safe.
+Its files are Python pickles, read only from the user's own cache folder.
 """
 
 from __future__ import annotations
@@ -187,13 +188,13 @@ def persistent_jit(fun):
 
     @functools.wraps(fun)
     def wrapper(*args, **kwargs):
+        if any(isinstance(a, jax.core.Tracer) for a in jax.tree_util.tree_leaves((args, kwargs))):
+            return fun(*args, **kwargs)  # inside another trace: inline, part of that program (store on or off)
         store = _STATE["folder"]
         if store is None or jax.device_count() != 1:  # several devices: shardings are the caller's, not the store's
             return jitted(*args, **kwargs)
         dynamic, static = eqx.partition((args, kwargs), eqx.is_array)
         arrays, tree = jax.tree_util.tree_flatten(dynamic)
-        if any(isinstance(a, jax.core.Tracer) for a in arrays):  # inside another trace: inline, part of that program
-            return fun(*args, **kwargs)
         avals = tuple((tuple(a.shape), str(a.dtype), bool(getattr(a, "weak_type", False))) for a in arrays)
         static_leaves, static_tree = jax.tree_util.tree_flatten(static)
         try:
