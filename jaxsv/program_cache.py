@@ -24,10 +24,12 @@ What a stored program depends on is in its key, so a stale one is never read:
   ``XLA_FLAGS``, ``EQX_ON_ERROR``, the backend and its device count.
 
 A call that cannot be stored (an argument that does not pickle, a program JAX cannot export,
-a process with several devices) runs as :func:`equinox.filter_jit` would; a call inside another
-trace (``grad``, ``vmap``, an outer ``jit``) is traced inline as part of that program (a nested
-``jit`` would be differentiated and batched as a whole program afterwards: the diagnosis'
-program traced 3 s longer). The store only ever saves time, and deleting it is always safe.
+a process with several devices) runs as :func:`equinox.filter_jit` would; a call inside a program being
+traced (an outer ``jit`` or export, with or without ``grad`` or ``vmap`` inside it) is traced
+inline as part of that program (a nested ``jit`` would be differentiated and batched as a whole
+program afterwards: the diagnosis' program traced 3 s longer), and a call under an eager ``grad``
+or ``vmap`` runs as :func:`equinox.filter_jit` (inline it would run operation by operation: a
+200-point :func:`jaxsv.simulate_batch` took 9 s instead of 2). The store only ever saves time, and deleting it is always safe.
 Its files are Python pickles, read only from the user's own cache folder.
 """
 
@@ -189,7 +191,9 @@ def persistent_jit(fun):
     @functools.wraps(fun)
     def wrapper(*args, **kwargs):
         if any(isinstance(a, jax.core.Tracer) for a in jax.tree_util.tree_leaves((args, kwargs))):
-            return fun(*args, **kwargs)  # inside another trace: inline, part of that program (store on or off)
+            # inside a program being traced (jit, export): inline, part of that program; under an
+            # eager vmap or grad: one compiled program (inline, it would run operation by operation)
+            return fun(*args, **kwargs) if _staging() else jitted(*args, **kwargs)
         store = _STATE["folder"]
         if store is None or jax.device_count() != 1:  # several devices: shardings are the caller's, not the store's
             return jitted(*args, **kwargs)
@@ -210,6 +214,25 @@ def persistent_jit(fun):
         return _fill(template, call(*arrays))
 
     return wrapper
+
+
+def _staging() -> bool:
+    """Whether the current trace stages a program out (``jit``, ``export``, a loop's body),
+    possibly under ``vmap`` or ``grad`` inside it, rather than evaluating eagerly under them.
+    Reads JAX's private trace stack; where that fails (another JAX), ``False``: a nested ``jit``,
+    which is always right and only slower to trace."""
+    try:
+        from jax._src import core
+        from jax._src.interpreters.partial_eval import DynamicJaxprTrace
+
+        trace = core.trace_ctx.trace
+        while trace is not None:
+            if isinstance(trace, DynamicJaxprTrace):
+                return True
+            trace = getattr(trace, "parent_trace", None)
+    except Exception:  # noqa: BLE001  (a JAX without these internals)
+        pass
+    return False
 
 
 def _load_or_export(fun, store: Path, tree, static, avals, arrays):

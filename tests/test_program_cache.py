@@ -73,6 +73,31 @@ def test_inside_a_transformation_it_is_part_of_the_outer_program(store):
     assert not list(store.iterdir())  # traced arguments: nothing stored
 
 
+@pytest.mark.parametrize("on", [True, False], ids=["store on", "store off"])
+def test_under_eager_vmap_or_grad_it_is_one_compiled_program_and_inline_inside_a_jit(on, tmp_path):
+    """Eager ``vmap`` and ``grad`` run a compiled program, traced once for repeated calls (traced
+    inline, every call would trace and run operation by operation: a 200-point
+    ``simulate_batch`` took 9 s instead of 2); inside an outer ``jit`` the function is part of
+    that program, with no nested ``jit`` of its own."""
+    before = program_cache.folder()
+    program_cache.enable(tmp_path / "programs" if on else None)
+    try:
+        f = persistent_jit(_power)
+        model = Gain(2.0, jnp.asarray(0.0))
+        n = 7 if on else 8  # a shape no other test traces (JAX's own cache is per function)
+        TRACES.clear()
+        for _ in range(2):
+            batch = jax.vmap(lambda x: f(model, x, 2)["y"])(jnp.ones((4, n)))
+            g = jax.grad(lambda x: jnp.sum(f(model, x, 2)["y"]))(jnp.arange(float(n)))
+        np.testing.assert_array_equal(batch, np.full((4, n), 4.0))
+        np.testing.assert_allclose(g, 8.0 * np.arange(n))
+        assert TRACES == [2]  # one program of the unbatched shape, batched and differentiated; inline: four traces
+        jaxpr = jax.make_jaxpr(lambda x: jax.vmap(lambda v: f(model, v, 2)["y"])(x))(jnp.ones((4, 3)))
+        assert all(e.primitive.name not in ("pjit", "jit") for e in jaxpr.jaxpr.eqns), jaxpr
+    finally:
+        program_cache.enable(before)
+
+
 def test_what_cannot_be_stored_runs_as_filter_jit(store):
     f = persistent_jit(lambda scale, x: scale(x) * 2.0)
     out = f(lambda v: v + 1.0, jnp.arange(3.0))  # a lambda argument does not pickle: no key
