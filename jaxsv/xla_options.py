@@ -16,6 +16,21 @@ always does; in a script, import ``jaxsv`` before computing anything with JAX).
   (``python -m experiments.benchmark_cli``, one run each way a few minutes apart): simulate
   8.0 s against 9.8, bode 18.6 against 23.6, datasheet 40.6 against 48.0, fit 27.0 against
   38.6, diagnose 39.9 against 64.7.
+
+One environment variable is set the same way, unless the user set it (or ``NPROC``) or asked
+for several CPU devices (``--xla_force_host_platform_device_count`` in ``XLA_FLAGS``, or
+``JAX_NUM_CPU_DEVICES``):
+
+* ``PJRT_NPROC=1``: XLA:CPU's intra-op thread pool holds one thread. jaxsv's programs are
+  loops of small kernels (a solver step is some fifty of them), and on a pool of one thread
+  per core XLA hands them between the threads: on 2 cores a single closed-loop step solve took
+  38-40 ms of wall and 70-75 ms of CPU time, 23-25 ms of both with one thread, and a vmapped
+  200-variant batch 2.8 s wall and 3.9 s CPU, against 2.0 s of both. The cores are used by
+  sharding a batch across CPU devices instead (:func:`jaxsv.batching.map_batched`, JAX's own
+  ``jax.sharding``), where each device's program runs on a thread of its own: that batch over
+  two devices takes 1.0 s wall with the pool as XLA sizes it, 1.25 s with one thread, hence
+  the exception. A user's own large matrix products in the same process run on one thread:
+  set ``PJRT_NPROC`` (the number of threads) before importing jaxsv to choose otherwise.
 """
 
 from __future__ import annotations
@@ -27,12 +42,20 @@ __all__ = ["DEFAULTS", "apply"]
 DEFAULTS = {"xla_cpu_use_fusion_emitters": "false"}
 """Option name -> value that jaxsv adds to ``XLA_FLAGS`` where the user has not set it."""
 
+THREADS = ("PJRT_NPROC", "1")
+"""The environment variable that sizes XLA:CPU's intra-op thread pool, and jaxsv's value."""
+
 
 def apply(environ=os.environ) -> str:
-    """Add the :data:`DEFAULTS` that ``environ["XLA_FLAGS"]`` does not name; return the flags."""
+    """Add the :data:`DEFAULTS` that ``environ["XLA_FLAGS"]`` does not name, and
+    :data:`THREADS` where neither it nor ``NPROC`` is set and one CPU device is asked for;
+    return the flags."""
     flags = environ.get("XLA_FLAGS", "")
-    named = {word.split("=", 1)[0].lstrip("-") for word in flags.split()}
+    named = {word.split("=", 1)[0].lstrip("-"): word.partition("=")[2] for word in flags.split()}
     added = [f"--{name}={value}" for name, value in DEFAULTS.items() if name not in named]
     if added:
         environ["XLA_FLAGS"] = " ".join([flags.strip(), *added]).strip()
+    devices = {named.get("xla_force_host_platform_device_count", "1").strip(), environ.get("JAX_NUM_CPU_DEVICES", "1").strip()}
+    if not any(environ.get(name) for name in (THREADS[0], "NPROC")) and devices <= {"", "1"}:
+        environ[THREADS[0]] = THREADS[1]
     return environ.get("XLA_FLAGS", "")
