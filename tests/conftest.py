@@ -97,9 +97,32 @@ def pytest_addoption(parser):
                      help="also run the tests marked 'extended' (heavy variants; the whole suite, ~20 min on 2 cores)")
 
 
+HEAVY_FIRST = (
+    "test_family_conformance.py", "test_diagnosis.py", "test_transforms.py", "test_analysis.py",
+    "test_fit_quasi_static.py", "test_fit.py", "test_cli_fit.py", "test_fit_static.py", "test_swept_sine.py",
+    "test_diagnosis_model_error.py", "test_ddv_dynamics.py", "test_reference.py", "test_fit_joint.py",
+    "test_envelope.py", "test_diagnosis_blocked_ports.py", "test_drehsv_static.py",
+)
+"""The longest test files of a default run, longest first (``--durations=0``, seconds summed per
+file: 237, 142, 139, 114, 100, 99, 94, 94, 86, 83, 83, 78, 78, 77, 69, 68 s on 2 cores); they
+run first, every other file after them in collection order. A stale list only schedules worse."""
+
+
+def pytest_configure(config):
+    """pytest-xdist hands out test files by their number of tests, most first
+    (``--loadscope-reorder``), which left the few-test, compile-heavy files for last, one worker
+    running alone: here they are handed out in the order of :func:`pytest_collection_modifyitems`,
+    the longest first (the longest-processing-time rule)."""
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
 def pytest_collection_modifyitems(config, items):
     """Deselect the ``extended`` tier unless ``--extended`` is given. A test module may also put
-    parametrised cases in that tier with a function ``extended_tier(item) -> bool``."""
+    parametrised cases in that tier with a function ``extended_tier(item) -> bool``. The files of
+    :data:`HEAVY_FIRST` come first, in its order (stable: tests keep their order in a file)."""
+    rank = {name: k for k, name in enumerate(HEAVY_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
     for item in items:
         rule = getattr(getattr(item, "module", None), "extended_tier", None)
         if rule is not None and rule(item):
