@@ -24,12 +24,13 @@ What a stored program depends on is in its key, so a stale one is never read:
   ``XLA_FLAGS``, ``EQX_ON_ERROR``, the backend and its device count.
 
 A call that cannot be stored (an argument that does not pickle, a program JAX cannot export,
-a process with several devices) runs as :func:`equinox.filter_jit` would; a call inside a program being
-traced (an outer ``jit`` or export, with or without ``grad`` or ``vmap`` inside it) is traced
-inline as part of that program (a nested ``jit`` would be differentiated and batched as a whole
-program afterwards: the diagnosis' program traced 3 s longer), and a call under an eager ``grad``
-or ``vmap`` runs as :func:`equinox.filter_jit` (inline it would run operation by operation: a
-200-point :func:`jaxsv.simulate_batch` took 9 s instead of 2). The store only ever saves time, and deleting it is always safe.
+a process with several devices) runs as :func:`equinox.filter_jit` would. A call inside a
+program being traced (an outer ``jit`` or export, with or without ``grad`` or ``vmap`` inside
+it) is traced inline as part of that program (a nested ``jit`` would be differentiated and
+batched as a whole program afterwards: the diagnosis' program traced 3 s longer); a call under
+an eager ``grad`` or ``vmap`` runs as :func:`equinox.filter_jit` (inline, it would run
+operation by operation: a 200-point :func:`jaxsv.simulate_batch` took 9 s instead of 2). The
+store only ever saves time, and deleting it is always safe.
 Its files are Python pickles, read only from the user's own cache folder.
 """
 

@@ -22,15 +22,18 @@ for several CPU devices (``--xla_force_host_platform_device_count`` in ``XLA_FLA
 ``JAX_NUM_CPU_DEVICES``):
 
 * ``PJRT_NPROC=1``: XLA:CPU's intra-op thread pool holds one thread. jaxsv's programs are
-  loops of small kernels (a solver step is some fifty of them), and on a pool of one thread
-  per core XLA hands them between the threads: on 2 cores a single closed-loop step solve took
-  38-40 ms of wall and 70-75 ms of CPU time, 23-25 ms of both with one thread, and a vmapped
-  200-variant batch 2.8 s wall and 3.9 s CPU, against 2.0 s of both. The cores are used by
-  sharding a batch across CPU devices instead (:func:`jaxsv.batching.map_batched`, JAX's own
-  ``jax.sharding``), where each device's program runs on a thread of its own: that batch over
-  two devices takes 1.0 s wall with the pool as XLA sizes it, 1.25 s with one thread, hence
-  the exception. A user's own large matrix products in the same process run on one thread:
-  set ``PJRT_NPROC`` (the number of threads) before importing jaxsv to choose otherwise.
+  loops of small kernels (a solver step is some fifty of them), and a pool of one thread per
+  core hands them between the threads for little gain. On 2 cores (one thread against two,
+  wall and CPU time): a vmapped 200-variant batch 2.0 s of both against 2.8 s wall and 3.9 s
+  CPU; a fit (``benchmark_fit --quick``) 2.16 s against 2.45 s; a 20 ms step of 1 V 23-24 ms
+  against 38-40 ms wall, 70-75 ms CPU; the benchmark's 50 ms step of 0.5 V 55 ms against 47-52
+  ms wall, 90-99 ms CPU; a discrete-adjoint gradient 121-126 ms against 93 ms wall, 175 ms
+  CPU. The CPU time halves, and two cores do more as two solves (a batch sharded across CPU
+  devices, :func:`jaxsv.batching.map_batched`, each device's program on a thread of its own)
+  than as one: that batch over two devices takes 1.0 s wall with the pool as XLA sizes it, 1.25
+  s with one thread, hence the exception. A user's own large matrix products in the same
+  process run on one thread: set ``PJRT_NPROC`` (the number of threads) before importing
+  jaxsv to choose otherwise.
 """
 
 from __future__ import annotations
