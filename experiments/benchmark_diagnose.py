@@ -47,6 +47,7 @@ from scipy.optimize import fsolve, least_squares  # noqa: E402
 import jaxsv  # noqa: E402
 from experiments import numba_reference as nb  # noqa: E402
 from experiments.benchmark_fit import I_STEP, NOISE, OUTPUTS, T_STEP, ScipyModel  # noqa: E402
+from experiments.common import platform_line  # noqa: E402
 from experiments.numpy_reference import flat_values  # noqa: E402
 from identification import TimeDomain, fit_settings  # noqa: E402
 from identification.diagnosis import _search_range, diagnose  # noqa: E402
@@ -150,7 +151,7 @@ def main():
     noise = {k: NOISE * float(np.ptp(np.asarray(clean[k]))) for k in OUTPUTS}
     measured = {k: np.asarray(clean[k]) + noise[k] * rng.standard_normal(n) for k in OUTPUTS}
     exp = TimeDomain(system, {"current": sig}, ts, {k: jnp.asarray(v) for k, v in measured.items()}, noise)
-    print(f"jaxsv {jaxsv.__version__}, jax {jax.__version__} [{jax.devices()[0].platform}]")
+    print(platform_line())
     print(f"data: {TRUE_FAULT[0]} = {TRUE_FAULT[1]} at {TEMPERATURE_K - 273.15:.0f} C, {I_STEP * 1e3:.0f} mA step, "
           f"{t_end * 1e3:.0f} ms, {n} samples of {' and '.join(OUTPUTS)}; {len(faults)} single-fault hypotheses + 'no fault'\n")
 

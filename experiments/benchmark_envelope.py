@@ -32,7 +32,7 @@ import numpy as np  # noqa: E402
 
 import jaxsv  # noqa: E402
 from experiments import numba_reference as nb  # noqa: E402
-from experiments.common import measure  # noqa: E402
+from experiments.common import measure, platform_line  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
 from jaxsv.analysis import frequency_envelope, grid_params  # noqa: E402
 
@@ -130,7 +130,7 @@ def main():
     Ps = np.linspace(500.0, 3000.0, n) * PSI
     axes = {"supply.temperature": T, "supply.pressure": Ps}
     freqs = np.logspace(0.0, np.log10(2000.0), 200)
-    print(f"jaxsv {jaxsv.__version__}, jax {jax.__version__}, {jax.device_count()} device(s) [{jax.devices()[0].platform}]")
+    print(platform_line())
     print(f"envelope of x_v/i (current-driven valve, {len(valve.state_names)} states): {n} x {n} grid "
           f"(0-100 C x 500-3000 psi), {freqs.size} frequencies\n")
 

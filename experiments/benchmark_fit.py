@@ -105,7 +105,7 @@ from scipy.optimize import least_squares  # noqa: E402
 
 import jaxsv  # noqa: E402
 from experiments import numba_reference as nb  # noqa: E402
-from experiments.common import timed  # noqa: E402
+from experiments.common import platform_line, timed  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
 from identification import TimeDomain, fit, fit_settings  # noqa: E402
 from identification.free import free_parameters  # noqa: E402
@@ -263,7 +263,7 @@ def main():
     fp = free_parameters(start, free)
     z0 = fp.z(fp.values(start))
     values = flat_values(start)
-    print(f"jaxsv {jaxsv.__version__}, jax {jax.__version__} [{jax.devices()[0].platform}]")
+    print(platform_line())
     print(f"problem: open-loop valve, {I_STEP * 1e3:.0f} mA step, {t_end * 1e3:.0f} ms, {n_samples} samples of {' and '.join(OUTPUTS)}, "
           f"noise {NOISE:.1%} of range; {len(free)} free ({', '.join(free)}), start +-10 % off the truth\n")
 

@@ -68,7 +68,7 @@ import jaxsv  # noqa: E402
 from experiments import numba_ddv as nd  # noqa: E402
 from experiments import numba_drehsv as ndr  # noqa: E402
 from experiments import numba_reference as nb  # noqa: E402
-from experiments.common import RESULTS, Timing, measure, timed, write_note  # noqa: E402
+from experiments.common import RESULTS, Timing, measure, platform_line, timed, write_note  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
 from jaxsv import parameters as P  # noqa: E402
 from jaxsv.signals import Step  # noqa: E402
@@ -163,8 +163,7 @@ def main():
     system = jaxsv.ClosedLoop(jaxsv.TwoStageValve())
     sig = Step(V_REF, start=T_STEP)
     ts = jnp.asarray(TS)
-    print(f"jaxsv {jaxsv.__version__}, jax {jax.__version__}, {jax.device_count()} device(s) [{jax.devices()[0].platform}], "
-          f"{CORES} cores; load average {os.getloadavg()[0]:.1f}")
+    print(platform_line())
     print(f"model: 12-state closed loop (seed 000), {T_END * 1e3:.0f} ms step of {V_REF} V, {TS.size} output times\n")
 
     # ---- 1. one solve: work-precision ------------------------------------------------------
