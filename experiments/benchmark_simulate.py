@@ -52,11 +52,16 @@ import argparse
 import functools
 import multiprocessing as mp
 import os
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
 from typing import NamedTuple
 
-import jax
+USER_POOL = os.environ.get("PJRT_NPROC")  # before `import jaxsv` sets it for a one-device process (jaxsv/xla_options.py)
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -150,7 +155,11 @@ def main():
     only = ap.add_mutually_exclusive_group()
     only.add_argument("--ddv-only", action="store_true", help="only section 6, the direct-drive valve's batch")
     only.add_argument("--drehsv-only", action="store_true", help="only section 7, the double-redundancy valve's batch")
+    ap.add_argument("--sharded-batch", metavar="FILE.npz", help=argparse.SUPPRESS)  # section 2's child process
     a = ap.parse_args()
+    if a.sharded_batch:
+        _sharded_batch(a.batch, a.sharded_batch)
+        return
     if a.ddv_only or a.drehsv_only:
         _batch_section(CASES["ddv" if a.ddv_only else "drehsv"], a.quick)
         return
@@ -206,13 +215,7 @@ def main():
     _plot_work_precision(table, target)
 
     # ---- 2. batch of variants --------------------------------------------------------------
-    draws = np.column_stack([
-        rng.uniform(10.0, 90.0, n_batch),      # temperature [C]
-        rng.uniform(1000.0, 3000.0, n_batch),  # supply [psi]
-        rng.uniform(0.0, 0.3, n_batch),        # nozzle 1 clog [-]
-        rng.uniform(0.8, 1.2, n_batch),        # feedback-spring stiffness factor [-]
-    ])
-    batch = jax.vmap(lambda d: variant(p0, *d))(jnp.asarray(draws))
+    batch = jax.vmap(lambda d: variant(p0, *d))(jnp.asarray(_draws(rng, n_batch)))
     vecs = [nb.parameter_vector(flat_values(jax.tree_util.tree_map(lambda leaf: leaf[i], batch))) for i in range(n_batch)]
     Pb, Sb, Xb = (np.stack([v[k] for v in vecs]) for k in range(3))
     run_b = lambda: jaxsv.simulate_batch(system, batch, sig, ts)
@@ -243,6 +246,8 @@ def main():
     z_lsoda = np.stack([z for z, _ in done])
     cpu_lsoda = sum(c for _, c in done)  # the workers' CPU (not this process's)
     e_lsoda = np.max(np.abs(z_lsoda - z_tight), axis=(1, 2))
+    shard = _run_sharded_batch(n_batch)
+    e_shard = np.max(np.abs(shard["states"] / Sb[:, None, :] - z_tight), axis=(1, 2))
 
     print(f"\n2. {n_batch} variants (10-90 C, 1000-3000 psi, clog 0-30 %, K_f +-20 %): jaxsv {ok}/{n_batch} solved")
     print(f"   tight reference per point: compiled tsit5 at rtol 1e-11 (its own error at the nominal point {tight_check:.1e})")
@@ -250,13 +255,18 @@ def main():
     rows = [("jaxsv vmap, one batch", jb.wall, jb.cpu, e_jax),
             (f"numba tsit5 loop, prange on {CORES} cores", nbm.wall, nbm.cpu, e_nb),
             (f"odeint LSODA (rtol {tol_lsoda:g}), {CORES} processes", w_lsoda, cpu_lsoda, e_lsoda)]
+    sharded = f"jaxsv sharded over {CORES} CPU devices"
+    rows.insert(1, (sharded, float(shard["wall"]), float(shard["cpu"]), e_shard))
     for name, w, c, e in rows:
         print(f"   {name:40s} {w:9.2f} {c:9.2f} {w / n_batch * 1e3:13.3f} {np.max(e):10.1e} {np.median(e):13.1e}")
-    baselines = {name: (w, c) for name, w, c, _ in rows[1:]}
+    print(f"   ({sharded}: jaxsv.batching.map_batched in a process of its own started with "
+          f"--xla_force_host_platform_device_count={CORES}; XLA:CPU pool threads there: {shard['pool']})")
+    baselines = {name: (w, c) for name, w, c, _ in rows[2:]}
     strongest = min(baselines, key=lambda k: baselines[k][0])
     w_s, c_s = baselines[strongest]
-    print(f"   jaxsv against {strongest}: wall {w_s / jb.wall:.2f}x, per core-second {c_s / jb.cpu:.2f}x;"
-          f" against odeint: wall {w_lsoda / jb.wall:.2f}x")
+    w_sh = float(shard["wall"])
+    print(f"   jaxsv against {strongest}: wall {w_s / jb.wall:.2f}x, per core-second {c_s / jb.cpu:.2f}x, "
+          f"sharded on all cores wall {w_s / w_sh:.2f}x; against odeint: wall {w_lsoda / jb.wall:.2f}x, sharded {w_lsoda / w_sh:.2f}x")
 
     # ---- 3. compile times -------------------------------------------------------------------
     print("\n3. compile (first call minus a warm call) and end to end")
@@ -269,12 +279,56 @@ def main():
     for case in CASES.values():
         _batch_section(case, a.quick)
 
-    speedup = w_s / jb.wall
+    speedup = w_s / w_sh  # all cores on both sides
     print(f"\nsummary: one solve at equal error {t_jax1 * 1e3:.1f} ms against the compiled loop's {matched['numba tsit5 loop'] * 1e3:.1f} ms "
-          f"({matched['numba tsit5 loop'] / t_jax1:.2f}x); batch {speedup:.2f}x wall, {c_s / jb.cpu:.2f}x per core-second against "
-          f"{strongest} (floor 2x per core-second, goal 4x); gradient {grad_ratio:.2f}x a forward solve (target <= 2x)")
-    print(f"baseline: {strongest}, compiled right-hand side, {CORES} cores, matched error")
+          f"({matched['numba tsit5 loop'] / t_jax1:.2f}x); batch on one device {w_s / jb.wall:.2f}x wall, {c_s / jb.cpu:.2f}x per "
+          f"core-second, sharded over {CORES} CPU devices {speedup:.2f}x wall against {strongest} (floor 2x per core-second, goal 4x); "
+          f"gradient {grad_ratio:.2f}x a forward solve (target <= 2x)")
+    print(f"baseline: {strongest}, compiled right-hand side, {CORES} cores, matched error (jaxsv sharded over {CORES} CPU devices)")
     print(f"speedup: {speedup:.2f}x")
+
+
+def _draws(rng, n):
+    """Section 2's variants: temperature [C], supply [psi], nozzle 1 clog [-], feedback-spring stiffness factor [-]."""
+    return np.column_stack([rng.uniform(10.0, 90.0, n), rng.uniform(1000.0, 3000.0, n), rng.uniform(0.0, 0.3, n),
+                            rng.uniform(0.8, 1.2, n)])
+
+
+def _run_sharded_batch(n_batch) -> dict:
+    """Section 2's batch sharded over all cores as CPU devices: in a child process, because XLA
+    fixes its device count when JAX starts. Returns its wall and CPU time (median of three, after
+    a first call), its pool size and its states (unscaled)."""
+    env = dict(os.environ, XLA_FLAGS=f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={CORES}".strip())
+    if USER_POOL is None:  # jaxsv's one-thread pool is for one device: the child sets its own, as a user's process would
+        env.pop("PJRT_NPROC", None)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "sharded.npz")
+        subprocess.run([sys.executable, "-m", "experiments.benchmark_simulate", "--sharded-batch", out, "--batch", str(n_batch)],
+                       env=env, check=True, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        with np.load(out) as f:
+            return {k: f[k] for k in f.files}
+
+
+def _sharded_batch(n_batch, out):
+    """The child process of :func:`_run_sharded_batch`."""
+    import equinox as eqx
+
+    from jaxsv.batching import map_batched
+
+    p0 = jaxsv.load_params("moog31")
+    system = jaxsv.ClosedLoop(jaxsv.TwoStageValve())
+    sig, ts = Step(V_REF, start=T_STEP), jnp.asarray(TS)
+    batch = jax.vmap(lambda d: variant(p0, *d))(jnp.asarray(_draws(np.random.default_rng(0), n_batch)))
+
+    class Solve(eqx.Module):
+        def __call__(self, p):
+            return jaxsv.simulate(system, p, sig, ts, throw=False).states
+
+    run = lambda: jax.block_until_ready(map_batched(Solve(), batch))
+    run()
+    tm = measure(run, repeat=3)
+    pool = os.environ.get("PJRT_NPROC") or os.environ.get("NPROC") or "one per core"
+    np.savez(out, wall=tm.wall, cpu=tm.cpu, states=np.asarray(tm.result), pool=pool)
 
 
 def _profile(system, p0, Pv, sc, x0, table):
