@@ -19,7 +19,11 @@ tolerance sweep (a work-precision table and `experiments/results/benchmark_simul
 and is charged the time at which it reaches jaxsv's error at its default tolerance
 (log-log interpolation between the sweep's points). Every time is the median of at least
 three calls, wall and CPU (all threads); compile times are reported and enter an end-to-end
-ratio. The last two lines name the strongest baseline and the ratio against it.
+ratio. jaxsv's batch runs on one device (vmapped) and sharded over all cores as CPU devices
+(``jaxsv.batching.map_batched`` in a child process started with
+``--xla_force_host_platform_device_count``), the way a user with several cores runs it. The
+last two lines name the strongest baseline and the wall-time ratio of that sharded batch
+against it (all cores on both sides).
 
 Section 6 is the direct-drive valve (seed 003, issue #13) on its no-load bench: a 25 mA step of
 all four coils for 0.1 s over a grid of short fraction in coil 1 (0-0.9) x temperature (-40 to
