@@ -77,7 +77,7 @@ import jaxsv  # noqa: E402
 from experiments import numba_ddv as nd  # noqa: E402
 from experiments import numba_drehsv as ndr  # noqa: E402
 from experiments import numba_reference as nb  # noqa: E402
-from experiments.common import RESULTS, Timing, measure, platform_line, timed, write_note  # noqa: E402
+from experiments.common import RESULTS, Timing, measure, platform_line, pool_threads, timed, write_note  # noqa: E402
 from experiments.numpy_reference import TwoStageReference, flat_values  # noqa: E402
 from jaxsv import parameters as P  # noqa: E402
 from jaxsv.signals import Step  # noqa: E402
@@ -168,14 +168,10 @@ def main():
         _batch_section(CASES["ddv" if a.ddv_only else "drehsv"], a.quick)
         return
     n_batch = a.batch or (200 if a.quick else 1000)
-    rng = np.random.default_rng(0)
 
-    p0 = jaxsv.load_params("moog31")
+    p0, system, sig, ts = _closed_loop()
     values = flat_values(p0)
     Pv, sc, x0 = nb.parameter_vector(values)
-    system = jaxsv.ClosedLoop(jaxsv.TwoStageValve())
-    sig = Step(V_REF, start=T_STEP)
-    ts = jnp.asarray(TS)
     print(platform_line())
     print(f"model: 12-state closed loop (seed 000), {T_END * 1e3:.0f} ms step of {V_REF} V, {TS.size} output times\n")
 
@@ -219,7 +215,7 @@ def main():
     _plot_work_precision(table, target)
 
     # ---- 2. batch of variants --------------------------------------------------------------
-    batch = jax.vmap(lambda d: variant(p0, *d))(jnp.asarray(_draws(rng, n_batch)))
+    batch = _variants(p0, n_batch)
     vecs = [nb.parameter_vector(flat_values(jax.tree_util.tree_map(lambda leaf: leaf[i], batch))) for i in range(n_batch)]
     Pb, Sb, Xb = (np.stack([v[k] for v in vecs]) for k in range(3))
     run_b = lambda: jaxsv.simulate_batch(system, batch, sig, ts)
@@ -292,10 +288,18 @@ def main():
     print(f"speedup: {speedup:.2f}x")
 
 
-def _draws(rng, n):
-    """Section 2's variants: temperature [C], supply [psi], nozzle 1 clog [-], feedback-spring stiffness factor [-]."""
-    return np.column_stack([rng.uniform(10.0, 90.0, n), rng.uniform(1000.0, 3000.0, n), rng.uniform(0.0, 0.3, n),
-                            rng.uniform(0.8, 1.2, n)])
+def _closed_loop():
+    """Sections 1-5's model: ``(parameters, the 12-state closed loop, its reference step, output times)``."""
+    return jaxsv.load_params("moog31"), jaxsv.ClosedLoop(jaxsv.TwoStageValve()), Step(V_REF, start=T_STEP), jnp.asarray(TS)
+
+
+def _variants(p0, n):
+    """Section 2's batch of ``n`` variants of ``p0`` (seeded: the same in every process): temperature
+    [C], supply [psi], nozzle 1 clog [-], feedback-spring stiffness factor [-]."""
+    rng = np.random.default_rng(0)
+    draws = np.column_stack([rng.uniform(10.0, 90.0, n), rng.uniform(1000.0, 3000.0, n), rng.uniform(0.0, 0.3, n),
+                             rng.uniform(0.8, 1.2, n)])
+    return jax.vmap(lambda d: variant(p0, *d))(jnp.asarray(draws))
 
 
 def _run_sharded_batch(n_batch) -> dict:
@@ -319,10 +323,8 @@ def _sharded_batch(n_batch, out):
 
     from jaxsv.batching import map_batched
 
-    p0 = jaxsv.load_params("moog31")
-    system = jaxsv.ClosedLoop(jaxsv.TwoStageValve())
-    sig, ts = Step(V_REF, start=T_STEP), jnp.asarray(TS)
-    batch = jax.vmap(lambda d: variant(p0, *d))(jnp.asarray(_draws(np.random.default_rng(0), n_batch)))
+    p0, system, sig, ts = _closed_loop()
+    batch = _variants(p0, n_batch)
 
     class Solve(eqx.Module):
         def __call__(self, p):
@@ -331,8 +333,7 @@ def _sharded_batch(n_batch, out):
     run = lambda: jax.block_until_ready(map_batched(Solve(), batch))
     run()
     tm = measure(run, repeat=3)
-    pool = os.environ.get("PJRT_NPROC") or os.environ.get("NPROC") or "one per core"
-    np.savez(out, wall=tm.wall, cpu=tm.cpu, states=np.asarray(tm.result), pool=pool)
+    np.savez(out, wall=tm.wall, cpu=tm.cpu, states=np.asarray(tm.result), pool=pool_threads())
 
 
 def _profile(system, p0, Pv, sc, x0, table):

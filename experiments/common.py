@@ -24,15 +24,19 @@ from jaxsv import io, units  # noqa: E402
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
+def pool_threads() -> str:
+    """The size of this process's XLA:CPU intra-op thread pool as the environment sets it
+    (``PJRT_NPROC``, one thread where ``import jaxsv`` set it; see ``jaxsv/xla_options.py``)."""
+    return os.environ.get("PJRT_NPROC") or os.environ.get("NPROC") or "one per core"
+
+
 def platform_line() -> str:
     """What a benchmark ran on, as its first printed line: versions, devices, XLA:CPU's
-    intra-op thread pool (``PJRT_NPROC``, one thread as ``import jaxsv`` sets it; see
-    ``jaxsv/xla_options.py``), cores and load average."""
+    intra-op thread pool (:func:`pool_threads`), cores and load average."""
     import jaxsv
 
-    pool = os.environ.get("PJRT_NPROC") or os.environ.get("NPROC") or "one per core"
     return (f"jaxsv {jaxsv.__version__}, jax {jax.__version__}, {jax.device_count()} device(s) [{jax.devices()[0].platform}], "
-            f"XLA:CPU pool threads: {pool}, {os.cpu_count() or 1} cores; load average {os.getloadavg()[0]:.1f}")
+            f"XLA:CPU pool threads: {pool_threads()}, {os.cpu_count() or 1} cores; load average {os.getloadavg()[0]:.1f}")
 
 
 def output_dir(description: str) -> Path:

@@ -30,8 +30,8 @@ it) is traced inline as part of that program (a nested ``jit`` would be differen
 batched as a whole program afterwards: the diagnosis' program traced 3 s longer); a call under
 an eager ``grad`` or ``vmap`` runs as :func:`equinox.filter_jit` (inline, it would run
 operation by operation: a 200-point :func:`jaxsv.simulate_batch` took 9 s instead of 2). The
-store only ever saves time, and deleting it is always safe.
-Its files are Python pickles, read only from the user's own cache folder.
+store only ever saves time, and deleting it is always safe. Its files are Python pickles, read
+only from the user's own cache folder.
 """
 
 from __future__ import annotations

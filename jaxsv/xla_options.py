@@ -54,7 +54,7 @@ def apply(environ=os.environ) -> str:
     :data:`THREADS` where neither it nor ``NPROC`` is set and one CPU device is asked for;
     return the flags."""
     flags = environ.get("XLA_FLAGS", "")
-    named = {word.split("=", 1)[0].lstrip("-"): word.partition("=")[2] for word in flags.split()}
+    named = dict(word.lstrip("-").partition("=")[::2] for word in flags.split())  # option -> value ("" if none)
     added = [f"--{name}={value}" for name, value in DEFAULTS.items() if name not in named]
     if added:
         environ["XLA_FLAGS"] = " ".join([flags.strip(), *added]).strip()
