@@ -1,5 +1,5 @@
 """jaxsv against an independent reference: the same equations written separately in NumPy
-(experiments/numpy_reference.py) and integrated by scipy's Radau at tight tolerance."""
+(experiments/numpy_reference.py) and integrated by scipy's LSODA at tight tolerance."""
 
 import jax.numpy as jnp
 import numpy as np
@@ -12,8 +12,11 @@ from jaxsv.signals import Sine, Step
 
 pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not slow')
 
-# jaxsv at rtol 1e-8 against Radau at 1e-10: the largest difference of any scaled state
+# jaxsv at rtol 1e-8 against LSODA at 1e-11: the largest difference of any scaled state
 # (state / its scale: Ps for pressures, the stroke for positions...) over the whole run.
+# LSODA (stiff BDF once the friction or the stops make it stiff) agrees with Radau at rtol 1e-10
+# to 1e-9 on every case here, and with its finite-difference Jacobian on this interpreted
+# right-hand side it takes 0.9-7 s where Radau took 4-37 s (the friction case).
 TOLERANCE = 2e-5
 SETTINGS = jaxsv.SolverSettings(rtol=1e-8, atol=1e-10)
 
@@ -21,7 +24,7 @@ SETTINGS = jaxsv.SolverSettings(rtol=1e-8, atol=1e-10)
 def reference(values, ts, **kw):
     ref = TwoStageReference(values, **kw)
     f, z0, scale = ref.scaled()
-    sol = solve_ivp(f, (float(ts[0]), float(ts[-1])), z0, method="Radau", t_eval=np.asarray(ts), rtol=1e-10, atol=1e-12, first_step=1e-7)
+    sol = solve_ivp(f, (float(ts[0]), float(ts[-1])), z0, method="LSODA", t_eval=np.asarray(ts), rtol=1e-11, atol=1e-13, first_step=1e-7)
     assert sol.success, sol.message
     return sol.y.T, scale, ref.names
 
