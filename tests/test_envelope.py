@@ -20,6 +20,7 @@ pytestmark = pytest.mark.slow  # compile-heavy: outside the fast tier (-m 'not s
 
 F = jnp.logspace(0.0, 3.3, 40)
 PSI = 6894.757293168361
+SMALL_AXES = {"temperature": [293.15, 333.15], "pressure": [1500 * PSI, 3000 * PSI]}
 
 
 @pytest.fixture(scope="module")
@@ -29,8 +30,7 @@ def valve():
 
 @pytest.fixture(scope="module")
 def small_envelope(moog31, valve):
-    axes = {"temperature": [293.15, 333.15], "pressure": [1500 * PSI, 3000 * PSI]}
-    return frequency_envelope(valve, moog31, axes, input="current", output="x_v", freq_Hz=F)
+    return frequency_envelope(valve, moog31, SMALL_AXES, input="current", output="x_v", freq_Hz=F)
 
 
 def test_grid_is_the_cartesian_product(moog31):
@@ -70,24 +70,25 @@ def test_envelope_bounds_the_points_and_widens_with_the_grid(moog31, valve, smal
     assert band[-1] > band[0]  # the spread grows with frequency: the low-frequency gain is normalised away
 
 
-def test_sharded_equals_unsharded_on_two_cpu_devices():
+def test_sharded_equals_unsharded_on_two_cpu_devices(small_envelope, tmp_path):
+    """The small envelope's grid sharded over two CPU devices (a process of its own, its two
+    points a device) equals this process' unsharded one."""
     script = textwrap.dedent('''
+        import sys
         import jax
         jax.config.update("jax_enable_x64", True)
         import jax.numpy as jnp, numpy as np, jaxsv
         from jaxsv.analysis import frequency_envelope
         assert jax.device_count() == 2, jax.devices()
-        p = jaxsv.load_params("moog31")
         valve = jaxsv.OpenLoop(jaxsv.TwoStageValve(drive="current"))
-        axes = {"temperature": [283.15, 313.15, 353.15], "pressure": [1.0e7, 2.0e7]}
-        f = jnp.logspace(0.0, 3.3, 30)
-        a = frequency_envelope(valve, p, axes, input="current", output="x_v", freq_Hz=f, shard=True)
-        b = frequency_envelope(valve, p, axes, input="current", output="x_v", freq_Hz=f, shard=False)
-        np.testing.assert_allclose(a.points.magnitude_dB, b.points.magnitude_dB, rtol=1e-10, atol=1e-10)
-        np.testing.assert_allclose(a.points.metrics.bandwidth_90deg_Hz, b.points.metrics.bandwidth_90deg_Hz, rtol=1e-10)
-        print("sharded-ok", a.shape)
-    ''')
+        e = frequency_envelope(valve, jaxsv.load_params("moog31"), AXES, input="current", output="x_v",
+                               freq_Hz=jnp.asarray(FREQ_HZ), shard=True)
+        np.savez(sys.argv[1], magnitude_dB=e.points.magnitude_dB, bandwidth_90deg_Hz=e.points.metrics.bandwidth_90deg_Hz)
+    ''').replace("AXES", repr(SMALL_AXES)).replace("FREQ_HZ", repr(np.asarray(F).tolist()))
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_ENABLE_X64="1")
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, cwd=os.getcwd())
+    out = subprocess.run([sys.executable, "-c", script, str(tmp_path / "sharded.npz")], capture_output=True, text=True,
+                         env=env, cwd=os.getcwd())
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "sharded-ok (3, 2)" in out.stdout
+    sharded = np.load(tmp_path / "sharded.npz")
+    np.testing.assert_allclose(sharded["magnitude_dB"], small_envelope.points.magnitude_dB, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(sharded["bandwidth_90deg_Hz"], small_envelope.points.metrics.bandwidth_90deg_Hz, rtol=1e-10)
