@@ -98,14 +98,14 @@ def pytest_addoption(parser):
 
 
 HEAVY_FIRST = (
-    "test_family_conformance.py", "test_diagnosis.py", "test_transforms.py", "test_analysis.py",
-    "test_fit_quasi_static.py", "test_fit.py", "test_cli_fit.py", "test_fit_static.py", "test_swept_sine.py",
-    "test_diagnosis_model_error.py", "test_ddv_dynamics.py", "test_reference.py", "test_fit_joint.py",
-    "test_envelope.py", "test_diagnosis_blocked_ports.py", "test_drehsv_static.py",
+    "test_family_conformance.py", "test_transforms.py", "test_diagnosis.py", "test_analysis.py", "test_cli_fit.py",
+    "test_fit_quasi_static.py", "test_fit_joint.py", "test_fit.py", "test_fit_static.py", "test_diagnosis_model_error.py",
+    "test_diagnosis_blocked_ports.py", "test_drehsv_static.py", "test_ddv_dynamics.py", "test_swept_sine.py",
+    "test_envelope.py", "test_ddv_diagnose.py", "test_fault_models.py",
 )
-"""The longest test files of a default run, longest first (``--durations=0``, seconds summed per
-file: 237, 142, 139, 114, 100, 99, 94, 94, 86, 83, 83, 78, 78, 77, 69, 68 s on 2 cores); they
-run first, every other file after them in collection order. A stale list only schedules worse."""
+"""The longest test files of a default run, longest first (seconds summed per file on 2 cores:
+195, 129, 115, 110, 97, 93, 90, 82, 82, 80, 78, 74, 68, 67, 55, 53, 50 s); they run first,
+every other file after them in collection order. A stale list only schedules worse."""
 
 
 def pytest_configure(config):

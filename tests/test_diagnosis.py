@@ -53,7 +53,8 @@ def at_conditions(p, temperature_C, pressure_MPa):
 
 @pytest.mark.parametrize("fault, magnitude, conditions", [
     ("nozzle_clog_left", 0.15, (57.0, 19.3)),
-    ("nozzle_clog_left", 0.3, (23.0, 21.1)),
+    # a second magnitude of the same fault (its longer search): extended tier
+    pytest.param("nozzle_clog_left", 0.3, (23.0, 21.1), marks=pytest.mark.extended),
     ("feedback_spring_loss", 0.25, (71.0, 20.2)),
 ])
 def test_the_right_fault_ranks_first_with_its_magnitude_in_the_interval(moog31, valve, fault, magnitude, conditions):
