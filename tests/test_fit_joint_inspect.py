@@ -2,6 +2,7 @@
 command starts without JAX and prints what it printed before; and the lazy packages that allow
 it keep their names (``jaxsv.simulate`` and ``identification.fit`` are the functions)."""
 
+import importlib
 import subprocess
 import sys
 
@@ -40,3 +41,25 @@ def test_the_lazy_packages_keep_their_names():
     assert callable(jaxsv.simulate) and jaxsv.simulate.__name__ == "simulate"
     assert sys.modules["jaxsv.simulate"].SolverSettings is jaxsv.SolverSettings
     assert {"load_params", "simulate", "valves"} <= set(dir(jaxsv))
+
+
+ANALYSIS_CHILD = """
+import sys
+from jaxsv.analysis import OperatingPointError
+print(sorted(m for m in sys.modules if m.startswith("jaxsv.analysis.")))
+"""
+
+
+def test_the_analysis_package_loads_a_module_when_one_of_its_names_is_used():
+    """The command line's error types need ``OperatingPointError``: its module alone is imported
+    (not every analysis and matplotlib, 1 s), and every name of ``jaxsv.analysis`` still resolves
+    to the object of its module."""
+    import jaxsv.analysis as analysis
+
+    run = subprocess.run([sys.executable, "-c", ANALYSIS_CHILD], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "['jaxsv.analysis.operating_point']"
+    for name in analysis.__all__:
+        value = getattr(analysis, name)
+        assert sys.modules[value.__module__] is importlib.import_module(value.__module__) and value.__name__ == name
+    assert callable(analysis.datasheet) and analysis.static.__name__ == "jaxsv.analysis.static"

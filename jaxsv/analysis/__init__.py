@@ -2,36 +2,44 @@
 responses and servovalve metrics, linear fault models, nonlinear (bench-like) frequency
 responses, static characteristics, envelopes over operating grids, and sensitivities."""
 
-from .datasheet import datasheet as datasheet
-from .envelope import Envelope as Envelope
-from .envelope import frequency_envelope as frequency_envelope
-from .envelope import grid_params as grid_params
-from .fault_models import LinearFaultModel as LinearFaultModel
-from .fault_models import linear_fault_model as linear_fault_model
-from .fault_models import simulate_linear as simulate_linear
-from .frequency import Bode as Bode
-from .frequency import ServoMetrics as ServoMetrics
-from .frequency import bode as bode
-from .frequency import default_frequencies as default_frequencies
-from .frequency import frequency_response as frequency_response
-from .frequency import servo_metrics as servo_metrics
-from .linear import StateSpace as StateSpace
-from .linear import TransferFunction as TransferFunction
-from .linear import linearize as linearize
-from .linear import transfer_function as transfer_function
-from .operating_point import OperatingPoint as OperatingPoint
-from .operating_point import OperatingPointError as OperatingPointError
-from .operating_point import operating_point as operating_point
-from .sensitivity import Sensitivity as Sensitivity
-from .sensitivity import bode_family as bode_family
-from .sensitivity import normalized_sensitivities as normalized_sensitivities
-from .sensitivity import valve_figures as valve_figures
-from .static import StaticCharacteristics as StaticCharacteristics
-from .static import flow_curve as flow_curve
-from .static import flow_pressure_family as flow_pressure_family
-from .static import leakage_curve as leakage_curve
-from .static import pressure_curve as pressure_curve
-from .static import quasi_static_sweep as quasi_static_sweep
-from .static import static_characteristics as static_characteristics
-from .swept_sine import SineResponse as SineResponse
-from .swept_sine import stepped_sine as stepped_sine
+from ..lazy import lazy_package
+
+# names load on first use: a command that needs one of them (the command line's error types
+# need OperatingPointError) imports its module alone, not every analysis (1 s of imports)
+lazy_package(__name__, {
+    "datasheet": ("datasheet", "datasheet"),
+    "Envelope": ("envelope", "Envelope"),
+    "frequency_envelope": ("envelope", "frequency_envelope"),
+    "grid_params": ("envelope", "grid_params"),
+    "LinearFaultModel": ("fault_models", "LinearFaultModel"),
+    "linear_fault_model": ("fault_models", "linear_fault_model"),
+    "simulate_linear": ("fault_models", "simulate_linear"),
+    "Bode": ("frequency", "Bode"),
+    "ServoMetrics": ("frequency", "ServoMetrics"),
+    "bode": ("frequency", "bode"),
+    "default_frequencies": ("frequency", "default_frequencies"),
+    "frequency_response": ("frequency", "frequency_response"),
+    "servo_metrics": ("frequency", "servo_metrics"),
+    "StateSpace": ("linear", "StateSpace"),
+    "TransferFunction": ("linear", "TransferFunction"),
+    "linearize": ("linear", "linearize"),
+    "transfer_function": ("linear", "transfer_function"),
+    "OperatingPoint": ("operating_point", "OperatingPoint"),
+    "OperatingPointError": ("operating_point", "OperatingPointError"),
+    "operating_point": ("operating_point", "operating_point"),
+    "Sensitivity": ("sensitivity", "Sensitivity"),
+    "bode_family": ("sensitivity", "bode_family"),
+    "normalized_sensitivities": ("sensitivity", "normalized_sensitivities"),
+    "valve_figures": ("sensitivity", "valve_figures"),
+    "StaticCharacteristics": ("static", "StaticCharacteristics"),
+    "flow_curve": ("static", "flow_curve"),
+    "flow_pressure_family": ("static", "flow_pressure_family"),
+    "leakage_curve": ("static", "leakage_curve"),
+    "pressure_curve": ("static", "pressure_curve"),
+    "quasi_static_sweep": ("static", "quasi_static_sweep"),
+    "static_characteristics": ("static", "static_characteristics"),
+    "SineResponse": ("swept_sine", "SineResponse"),
+    "stepped_sine": ("swept_sine", "stepped_sine"),
+}, submodules=("datasheet", "envelope", "fault_models", "frequency", "linear", "operating_point", "quasi_static", "sensitivity", "static", "static_curves", "static_figures", "swept_sine"))
+
+__all__ = ["datasheet", "Envelope", "frequency_envelope", "grid_params", "LinearFaultModel", "linear_fault_model", "simulate_linear", "Bode", "ServoMetrics", "bode", "default_frequencies", "frequency_response", "servo_metrics", "StateSpace", "TransferFunction", "linearize", "transfer_function", "OperatingPoint", "OperatingPointError", "operating_point", "Sensitivity", "bode_family", "normalized_sensitivities", "valve_figures", "StaticCharacteristics", "flow_curve", "flow_pressure_family", "leakage_curve", "pressure_curve", "quasi_static_sweep", "static_characteristics", "SineResponse", "stepped_sine"]

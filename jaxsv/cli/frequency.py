@@ -163,7 +163,7 @@ def _margins(system, params, ss, f):
 def run_bode(a) -> int:
     import jax.numpy as jnp
 
-    from .. import io, plotting, units
+    from .. import io, units
     from ..analysis import bode, linearize, operating_point, servo_metrics
     from ..analysis.static import rated_current
 
@@ -209,6 +209,8 @@ def run_bode(a) -> int:
               else "  phase margin          infinite (the loop gain stays below 1)")
     print(f"wrote {a.output}")
     if a.plot:
+        from .. import plotting  # matplotlib: 1 s of imports, only for a plot
+
         marks = {f"-3 dB {bw3:.0f} Hz": bw3, f"-90 deg {bw90:.0f} Hz": bw90}
         marks.update({f"-3 dB {c:.0f} Hz": c for c in cross[1:]})
         plotting.plot_bode([(freqs, np.asarray(bd.magnitude_dB), np.asarray(bd.phase_deg), "")], a.plot, overwrite=a.overwrite,
@@ -230,7 +232,7 @@ def _bench_gain(output, system, channel, g0):
 
 
 def run_envelope(a) -> int:
-    from .. import io, plotting
+    from .. import io
     from ..analysis import frequency_envelope
     from ..batching import ProgressPrinter
     from ..family import get_family
@@ -280,6 +282,8 @@ def run_envelope(a) -> int:
         io.write_csv(a.points_output, cols, overwrite=a.overwrite)
         print(f"wrote {a.points_output}")
     if a.plot:
+        from .. import plotting
+
         plotting.plot_envelope(env, a.plot, overwrite=a.overwrite, title=f"{params.name}: {output}/{channel} envelope",
                                notes=[f"grid: {grid}", f"{n - env.n_failed}/{n} points solved"] + bw)
         print(f"wrote {a.plot}")

@@ -91,7 +91,7 @@ def _reads_as(spec, unit) -> bool:
 def run(a) -> int:
     import jax.numpy as jnp
 
-    from .. import io, parameters, plotting
+    from .. import io, parameters
     from ..family import get_family
     from ..simulate import SolverSettings, simulate, stopped_at
 
@@ -119,6 +119,8 @@ def run(a) -> int:
     io.write_csv(a.output, io.result_columns(result), overwrite=a.overwrite)
     print(f"wrote {a.output} ({a.samples} rows, {len(result.outputs) + 1} columns; {int(result.num_steps)} solver steps)")
     if a.plot:
+        from .. import plotting  # matplotlib: 1 s of imports, only for a plot
+
         names = ["current", "x_v", "x_p", "e_p"] if a.system == "closed-loop" else ["current", "x_f", "x_v", "Q_L"]
         if a.system == "open-loop" and a.ports == "blocked":
             names[-1] = "P_L"
