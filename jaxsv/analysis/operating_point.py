@@ -109,6 +109,10 @@ def _newton(residual, z0, args, rtol, atol, max_steps):
 
 @persistent_jit  # a second process loads it instead of tracing it (jaxsv.program_cache)
 def _solve(system, params, u, x0, target, mask, rtol, atol, max_steps):
+    # x0 None: the rest state; target None: x0 (no fixed values). Both computed here, inside the
+    # stored program, rather than eagerly (each eager operation is a program of its own to load)
+    x0 = system.initial_state(params) if x0 is None else x0
+    target = x0 if target is None else target
     scale = jax.lax.stop_gradient(system.state_scales(params))
     z_target = target / scale
 
@@ -151,19 +155,19 @@ def operating_point(
     require_x64()
     system.check_params(params)
     u = constant_inputs(system, inputs)
-    x0 = system.initial_state(params) if x0 is None else jnp.asarray(x0, dtype=jnp.float64)
+    x0 = None if x0 is None else jnp.asarray(x0, dtype=jnp.float64)
     names = system.state_names
     fixed = dict(fixed) if fixed is not None else {n: None for n in getattr(system, "free_integrators", ())}
     unknown = [n for n in fixed if n not in names]
     if unknown:
         raise ValueError(f"cannot fix unknown state(s) {unknown}; states are {list(names)}")
     mask = np.zeros(len(names), dtype=bool)
-    target = x0
-    for n, v in fixed.items():
-        i = names.index(n)
-        mask[i] = True
-        if v is not None:
-            target = target.at[i].set(v)
+    mask[[names.index(n) for n in fixed]] = True
+    values = {names.index(n): v for n, v in fixed.items() if v is not None}
+    target = None  # x0 itself, in _solve
+    if values:
+        start = system.initial_state(params) if x0 is None else x0
+        target = start.at[np.array(list(values))].set(jnp.asarray(list(values.values()), dtype=jnp.float64))
     op = _solve(system, params, u, x0, target, jnp.asarray(mask), float(rtol), float(atol), int(max_steps))
     traced = any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves((params, u, x0)))
     if throw and not traced and not bool(op.ok):
