@@ -40,6 +40,17 @@ lazy_package(__name__, {
     "static_characteristics": ("static", "static_characteristics"),
     "SineResponse": ("swept_sine", "SineResponse"),
     "stepped_sine": ("swept_sine", "stepped_sine"),
-}, submodules=("datasheet", "envelope", "fault_models", "frequency", "linear", "operating_point", "quasi_static", "sensitivity", "static", "static_curves", "static_figures", "swept_sine"))
+}, submodules=(
+    "datasheet", "envelope", "fault_models", "frequency", "linear", "operating_point",
+    "quasi_static", "sensitivity", "static", "static_curves", "static_figures", "swept_sine",
+))
 
-__all__ = ["datasheet", "Envelope", "frequency_envelope", "grid_params", "LinearFaultModel", "linear_fault_model", "simulate_linear", "Bode", "ServoMetrics", "bode", "default_frequencies", "frequency_response", "servo_metrics", "StateSpace", "TransferFunction", "linearize", "transfer_function", "OperatingPoint", "OperatingPointError", "operating_point", "Sensitivity", "bode_family", "normalized_sensitivities", "valve_figures", "StaticCharacteristics", "flow_curve", "flow_pressure_family", "leakage_curve", "pressure_curve", "quasi_static_sweep", "static_characteristics", "SineResponse", "stepped_sine"]
+__all__ = [
+    "datasheet", "Envelope", "frequency_envelope", "grid_params", "LinearFaultModel",
+    "linear_fault_model", "simulate_linear", "Bode", "ServoMetrics", "bode", "default_frequencies",
+    "frequency_response", "servo_metrics", "StateSpace", "TransferFunction", "linearize",
+    "transfer_function", "OperatingPoint", "OperatingPointError", "operating_point", "Sensitivity",
+    "bode_family", "normalized_sensitivities", "valve_figures", "StaticCharacteristics",
+    "flow_curve", "flow_pressure_family", "leakage_curve", "pressure_curve", "quasi_static_sweep",
+    "static_characteristics", "SineResponse", "stepped_sine",
+]
