@@ -61,5 +61,5 @@ def test_the_analysis_package_loads_a_module_when_one_of_its_names_is_used():
     assert run.stdout.strip() == "['jaxsv.analysis.operating_point']"
     for name in analysis.__all__:
         value = getattr(analysis, name)
-        assert sys.modules[value.__module__] is importlib.import_module(value.__module__) and value.__name__ == name
+        assert getattr(importlib.import_module(value.__module__), name) is value and value.__name__ == name
     assert callable(analysis.datasheet) and analysis.static.__name__ == "jaxsv.analysis.static"
