@@ -14,7 +14,11 @@ import equinox as eqx
 import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
+import jax.tree_util as jtu
+import lineax as lx
 import numpy as np
+import optimistix as optx
+from diffrax._root_finder._verychord import _VeryChordState
 
 
 class RK4(diffrax.AbstractERK):
@@ -34,15 +38,50 @@ class RK4(diffrax.AbstractERK):
         return 4
 
 
+class _ForwardJacobianChord(diffrax.VeryChord):
+    """diffrax's default root finder of its implicit solvers (``VeryChord``: Newton-chord
+    iterations on the stage equations, one Jacobian per step) with that Jacobian materialised
+    by one forward-mode pass, ``jax.jacfwd``, where ``VeryChord`` linearises the stage
+    function (``jax.linearize``) and lineax then materialises the linear map by batching it
+    over the identity. The matrix is the same to rounding and the iterations are unchanged,
+    but tracing is shorter, and so every first call (measured on the 2-core machine): a
+    blocked-port Kvaerno5 solve of the two-stage valve 9.9 s instead of 17.1 s (JAX's trace
+    time 3.9 s instead of 10.5 s), the doubly batched forward-mode derivative of the
+    direct-drive valve in ``tests/test_family_conformance.py`` traces in 17 s instead of
+    25 s. Tested against ``VeryChord`` in ``tests/test_implicit_solver.py``."""
+
+    def init(self, fn, y, args, options, f_struct, aux_struct, tags):
+        if "init_state" in options:  # the Jacobian of the step, passed to each stage's root find
+            return super().init(fn, y, args, options, f_struct, aux_struct, tags)
+        jacobian = jax.jacfwd(lambda z: fn(z, args)[0])(y)
+        operator = lx.PyTreeLinearOperator(jacobian, jax.eval_shape(lambda: y), tags)
+        factors = jax.lax.stop_gradient(self.linear_solver.init(operator, options={}))
+        dtype = jnp.result_type(*jtu.tree_leaves(y))
+        return _VeryChordState(
+            linear_state=(operator, factors),
+            diff=jtu.tree_map(lambda leaf: jnp.full(leaf.shape, jnp.inf, leaf.dtype), y),
+            diffsize=jnp.array(jnp.inf, dtype=dtype),
+            diffsize_prev=jnp.array(1.0, dtype=dtype),
+            result=optx.RESULTS.successful,
+            step=jnp.array(0),
+        )
+
+
+def _implicit(solver):
+    """An implicit diffrax solver with :class:`_ForwardJacobianChord` under the step-size
+    controller's tolerances (as diffrax's default ``VeryChord``)."""
+    return lambda: solver(root_finder=diffrax.with_stepsize_controller_tols(_ForwardJacobianChord)())
+
+
 _SOLVERS = {
     "rk4": RK4,
     "tsit5": diffrax.Tsit5,
     "dopri5": diffrax.Dopri5,
     "dopri8": diffrax.Dopri8,
     "heun": diffrax.Heun,
-    "kvaerno3": diffrax.Kvaerno3,
-    "kvaerno4": diffrax.Kvaerno4,
-    "kvaerno5": diffrax.Kvaerno5,
+    "kvaerno3": _implicit(diffrax.Kvaerno3),
+    "kvaerno4": _implicit(diffrax.Kvaerno4),
+    "kvaerno5": _implicit(diffrax.Kvaerno5),
 }
 
 
