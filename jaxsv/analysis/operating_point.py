@@ -116,13 +116,14 @@ def _solve(system, params, u, x0, target, mask, rtol, atol, max_steps):
     scale = jax.lax.stop_gradient(system.state_scales(params))
     z_target = target / scale
 
-    def residual(z, args):
-        p, uu = args
+    def residual(z, args):  # everything that may carry a derivative comes in args (_newton freezes them)
+        p, uu, zt = args
         f = system.rhs(0.0, z * scale, uu, p) / scale / _RATE_SCALE
-        return jnp.where(mask, z - z_target, f)
+        return jnp.where(mask, z - zt, f)
 
-    z, converged, steps = _newton(residual, jnp.where(mask, z_target, x0 / scale), (params, u), rtol, atol, max_steps)
-    res = jnp.max(jnp.abs(residual(z, (params, u))))
+    args = (params, u, z_target)
+    z, converged, steps = _newton(residual, jnp.where(mask, z_target, x0 / scale), args, rtol, atol, max_steps)
+    res = jnp.max(jnp.abs(residual(z, args)))
     ok = converged & jnp.all(jnp.isfinite(z)) & (res < 1e-6)
     return OperatingPoint(z * scale, u, res, ok, steps, system.state_names)
 
