@@ -40,6 +40,34 @@ def test_operating_point_is_a_steady_state(moog31, valve):
     np.testing.assert_allclose(op["x_v"], r["x_v"][-1], rtol=1e-6)
 
 
+def _while_loops(jaxpr):
+    """Every while loop of a jaxpr, nested ones included."""
+    for eqn in jaxpr.eqns:
+        if eqn.primitive.name == "while":
+            yield eqn
+        for v in eqn.params.values():
+            for sub in v if isinstance(v, (tuple, list)) else (v,):
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    yield from _while_loops(inner)
+
+
+def test_newton_iterations_carry_no_derivative(moog31, valve):
+    """An operating point's derivative comes from its final Newton step alone: under ``jvp``
+    (here by the supply pressure, which moves the rest state, so the start and the held
+    target) the iteration loop is the primal's, with no tangent among its constants or its
+    carry. A tangent there made every program that differentiates an operating point (each
+    fit and diagnosis iteration) differentiate and batch the whole Newton loop."""
+
+    def x_at(ps):
+        return operating_point(valve, P.replace(moog31, "supply.pressure", ps), 1e-3).x
+
+    ps = P.get(moog31, "supply.pressure")
+    primal = [len(e.params["body_jaxpr"].jaxpr.invars) for e in _while_loops(jax.make_jaxpr(x_at)(ps).jaxpr)]
+    tangent = [len(e.params["body_jaxpr"].jaxpr.invars) for e in _while_loops(jax.make_jaxpr(lambda s: jax.jvp(x_at, (s,), (1.0,)))(ps).jaxpr)]
+    assert len(primal) == 1 and tangent == primal, (primal, tangent)
+
+
 def test_closed_loop_operating_point_is_set_by_the_loop(moog31, closed_loop):
     op = operating_point(closed_loop, moog31, {"reference": 0.4})
     c = moog31.controller
