@@ -136,9 +136,7 @@ def _code_of(modules) -> bytes:
     packages are left to :func:`_fingerprint`: which of their modules a process has loaded
     depends on what it traced, and a key must not."""
     import sys
-    import sysconfig
 
-    installed = tuple(str(Path(sysconfig.get_paths()[k]).resolve()) for k in ("stdlib", "platstdlib", "purelib", "platlib"))
     files = {}
     for name, module in list(sys.modules.items()):
         if name.partition(".")[0] in _OWN:  # in the fingerprint, whichever of them are loaded
@@ -149,7 +147,7 @@ def _code_of(modules) -> bytes:
             if owner is None and name.partition(".")[0] not in sys.builtin_module_names:
                 raise LookupError(f"{name} has no source file")
             path = getattr(owner, "__file__", None)
-        if path and (name in modules or not str(Path(path).resolve()).startswith(installed)):
+        if path and (name in modules or not _installed(path)):
             files[name] = path
     h = hashlib.sha256()
     for name in sorted(files):
@@ -159,6 +157,17 @@ def _code_of(modules) -> bytes:
         except OSError:
             h.update(b"?")
     return h.digest()
+
+
+@functools.cache
+def _installed(path: str) -> bool:
+    """Whether the module file ``path`` lies in the standard library or the installed packages
+    (resolved once per path: a process holds some 1,500 modules, and resolving them all took
+    0.13 s of every program's first export)."""
+    import sysconfig
+
+    roots = tuple(str(Path(sysconfig.get_paths()[k]).resolve()) for k in ("stdlib", "platstdlib", "purelib", "platlib"))
+    return str(Path(path).resolve()).startswith(roots)
 
 
 def _parents(name: str):
