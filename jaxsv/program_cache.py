@@ -160,14 +160,19 @@ def _code_of(modules) -> bytes:
 
 
 @functools.cache
-def _installed(path: str) -> bool:
-    """Whether the module file ``path`` lies in the standard library or the installed packages
-    (resolved once per path: a process holds some 1,500 modules, and resolving them all took
-    0.13 s of every program's first export)."""
+def _installed_roots() -> tuple[str, ...]:
+    """The standard library's and the installed packages' folders, resolved."""
     import sysconfig
 
-    roots = tuple(str(Path(sysconfig.get_paths()[k]).resolve()) for k in ("stdlib", "platstdlib", "purelib", "platlib"))
-    return str(Path(path).resolve()).startswith(roots)
+    return tuple(str(Path(sysconfig.get_paths()[k]).resolve()) for k in ("stdlib", "platstdlib", "purelib", "platlib"))
+
+
+@functools.cache
+def _installed(path: str) -> bool:
+    """Whether the module file ``path`` lies in the standard library or the installed packages
+    (resolved once per path: a process holds up to some 1,500 modules, and resolving them all
+    took 0.13 s of every stored program's key)."""
+    return str(Path(path).resolve()).startswith(_installed_roots())
 
 
 def _parents(name: str):
