@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from jaxprs import equations
 
 import jaxsv
 from jaxsv import parameters as P
@@ -42,14 +43,7 @@ def test_operating_point_is_a_steady_state(moog31, valve):
 
 def _while_loops(jaxpr):
     """Every while loop of a jaxpr, nested ones included."""
-    for eqn in jaxpr.eqns:
-        if eqn.primitive.name == "while":
-            yield eqn
-        for v in eqn.params.values():
-            for sub in v if isinstance(v, (tuple, list)) else (v,):
-                inner = getattr(sub, "jaxpr", sub)
-                if hasattr(inner, "eqns"):
-                    yield from _while_loops(inner)
+    return [e for e in equations(jaxpr) if e.primitive.name == "while"]
 
 
 def test_newton_iterations_carry_no_derivative(moog31, valve):

@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from jaxprs import equations
 
 import jaxsv
 from identification.experiments import StaticCurveExperiment, residuals_of, shared_models
@@ -76,17 +77,6 @@ def test_a_large_batch_of_solves_finishes():
     assert float(out.stdout.split()[-1]) < 1e-10
 
 
-def _primitives(jaxpr, seen):
-    for eqn in jaxpr.eqns:
-        seen.add(eqn.primitive.name)
-        for v in eqn.params.values():
-            for sub in v if isinstance(v, (tuple, list)) else (v,):
-                inner = getattr(sub, "jaxpr", sub)
-                if hasattr(inner, "eqns"):
-                    _primitives(inner, seen)
-    return seen
-
-
 def test_the_static_fit_never_hands_lapack_a_batch(moog31, flow_system):
     """The residuals and Jacobian of a static curve (what every fit iteration evaluates, vmapped
     over the curve's points) contain no LAPACK call, at any number of points."""
@@ -95,7 +85,7 @@ def test_the_static_fit_never_hands_lapack_a_batch(moog31, flow_system):
     fp = free_parameters(moog31, ["ports.w", "torque_motor.M0"])
     obj = _Objective(moog31, (e,), fp, None, 3.0)
     z = jnp.asarray(fp.z(fp.values(moog31)))
-    used = _primitives(jax.make_jaxpr(lambda z: _value_and_jacobian(obj, z))(z).jaxpr, set())
+    used = {e.primitive.name for e in equations(jax.make_jaxpr(lambda z: _value_and_jacobian(obj, z))(z).jaxpr)}
     assert "while" in used and not used & LAPACK, used & LAPACK
 
 
