@@ -176,6 +176,12 @@ class _Relative(eqx.Module):
     def model_key(self):
         return self.experiment.model_key() if hasattr(self.experiment, "model_key") else None
 
+    def pool_key(self):
+        return self.experiment.pool_key() if hasattr(self.experiment, "pool_key") else None
+
+    def steady_targets(self):
+        return self.experiment.steady_targets()
+
     def model(self, params):
         return self.experiment.model(params)
 

@@ -181,30 +181,42 @@ def with_adjoint(experiment, adjoint: str):
     return eqx.tree_at(lambda e: e.settings, experiment, settings, is_leaf=lambda x: x is None)
 
 
-def shared_models(experiments) -> tuple[int, ...]:
-    """For each experiment, the index of the first one whose model evaluation it shares (its own
-    where none): experiments with equal ``model_key()`` (static curves and sweeps; computed here,
-    concretely, so call it outside a trace) evaluate their model once in :func:`residuals_of`."""
-    first, out = {}, []
+def shared_models(experiments) -> tuple[tuple[int, int], ...]:
+    """For each experiment, ``(pool, model)``: ``model`` is the index of the first experiment
+    whose model evaluation it reads (equal ``model_key()``: a flow and a leakage curve at the
+    same currents), ``pool`` the index of the first whose evaluation is made in the same call
+    (equal ``pool_key()``: static curves of one bench set-up at other currents or load
+    pressures, evaluated by one continuation of steady states over all their points). Both are
+    the experiment's own index where it shares nothing. Computed here, concretely (call it
+    outside a trace), for :func:`residuals_of`."""
+    models, pools, out = {}, {}, []
     for k, e in enumerate(experiments):
         key = e.model_key() if hasattr(e, "model_key") else None  # None: shares with none
-        out.append(k if key is None else first.setdefault(key, k))
+        model = k if key is None else models.setdefault(key, k)
+        pool_key = e.pool_key() if hasattr(e, "pool_key") and model == k else None
+        pool = out[model][0] if model != k else (k if pool_key is None else pools.setdefault(pool_key, k))
+        out.append((pool, model))
     return tuple(out)
 
 
 def residuals_of(experiments, params, shared=None):
     """Every experiment's residuals at ``params``, concatenated in order; with ``shared`` (of
-    :func:`shared_models`), the experiments of one group read one model evaluation (a sweep's
-    pressure and leakage: one continuation of steady states, not two)."""
-    shared = tuple(range(len(experiments))) if shared is None else shared
-    models, parts = {}, []
+    :func:`shared_models`), the experiments of one model read one model evaluation (a sweep's
+    pressure and leakage: one continuation of steady states, not two), and the models of one
+    pool are evaluated in one call (:func:`pooled_steady_outputs`)."""
+    shared = tuple((k, k) for k in range(len(experiments))) if shared is None else shared
+    evaluated, parts = {}, []
     for k, e in enumerate(experiments):
-        if shared.count(shared[k]) == 1:
+        pool, model = shared[k]
+        if sum(s[0] == pool for s in shared) == 1:
             parts.append(e.residuals(params))
             continue
-        if shared[k] not in models:
-            models[shared[k]] = experiments[shared[k]].model(params)
-        parts.append(e.residuals_from(models[shared[k]], params))
+        if pool not in evaluated:
+            members = sorted({s[1] for s in shared if s[0] == pool})
+            models = ([experiments[members[0]].model(params)] if len(members) == 1 else
+                      pooled_steady_outputs([experiments[m] for m in members], params))
+            evaluated[pool] = dict(zip(members, models))
+        parts.append(e.residuals_from(evaluated[pool][model], params))
     return jnp.concatenate(parts)
 
 
@@ -330,42 +342,27 @@ class StaticCurveExperiment(eqx.Module):
         inputs = tuple(sorted((k, float(v)) for k, v in self.inputs.items()))
         return ("steady", self.system, self.drive, self.sweep, inputs, np.asarray(self.nodes).tobytes())
 
+    def pool_key(self):
+        """What a model evaluation shares with other experiments' besides the parameters (a
+        hashable): experiments with equal keys and other points are evaluated in one call on
+        all their points (:func:`pooled_steady_outputs`), e.g. a flow curve against current and
+        one against load pressure, both on the open ports."""
+        return ("steady", self.system, self.drive)
+
+    def steady_targets(self) -> dict:
+        """The inputs [SI] of the steady state at each of ``nodes``: every input channel of the
+        system (name -> array), the swept one at the node, the others at ``inputs`` or their
+        defaults."""
+        n = self.nodes.shape[0]
+        u = {k: jnp.full(n, self.system.input_defaults.get(k, 0.0), dtype=jnp.float64) for k in self.system.input_names}
+        u.update({k: jnp.broadcast_to(v, (n,)) for k, v in self.inputs.items()})
+        u[self.sweep] = self.nodes
+        return u
+
     @eqx.filter_jit
     def steady_outputs(self, params):
-        """``(outputs, ok)`` at each of ``nodes``: the model's steady outputs [SI] (name ->
-        array) and whether its steady state converged to a physical one. The continuation's
-        steady state ``x*`` (no gradient) is followed by one Newton step with gradients,
-        ``x* - J^-1 f(x*, p)`` with ``J`` held constant: at convergence its value is ``x*`` and its
-        derivative the implicit function theorem's ``-J^-1 df/dp`` (as in
-        :func:`jaxsv.analysis.operating_point`). The system's free integrators are held there, as
-        the continuation holds them."""
-        from jaxsv.analysis.operating_point import _RATE_SCALE
-        from jaxsv.analysis.static_curves import physical_pressures, steady_states
-        from jaxsv.linalg import solve
-
-        frozen = jax.lax.stop_gradient(params)
-        nodes = jax.lax.stop_gradient(self.nodes)  # nodes may carry tangents (sweeps)
-        if self.sweep == self.drive:
-            guess = steady_states(self.system, frozen, nodes, inputs=self.inputs or None)
-        else:  # a curve against another input at a fixed drive: continuation from the null to each point
-            fixed = {k: v for k, v in self.inputs.items() if k != self.drive}
-            guess = steady_states(self.system, frozen, jnp.full_like(nodes, self.inputs[self.drive]),
-                                  inputs={**fixed, self.sweep: nodes})
-        scale = jax.lax.stop_gradient(self.system.state_scales(params))
-        held = jnp.asarray([n in self.system.free_integrators for n in self.system.state_names])
-
-        def one(xk, x_star):
-            u = {n: jnp.asarray(self.system.input_defaults.get(n, 0.0)) for n in self.system.input_names}
-            u.update(self.inputs)
-            u[self.sweep] = xk
-            f = lambda z, p: self.system.rhs(0.0, z * scale, u, p) / scale / _RATE_SCALE
-            z = x_star / scale
-            J = jnp.where(held[:, None], jnp.eye(z.shape[0]), jax.lax.stop_gradient(jax.jacfwd(f)(z, frozen)))
-            x = (z - solve(J, jnp.where(held, 0.0, f(z, params)))) * scale
-            return self.system.outputs(0.0, x, u, params), physical_pressures(self.system, x, params)
-
-        outputs, ok = jax.vmap(one)(self.nodes, jax.lax.stop_gradient(guess.states))
-        return outputs, ok & guess.ok
+        """``(outputs, ok)`` at each of ``nodes``: :func:`steady_outputs` at :meth:`steady_targets`."""
+        return steady_outputs(self.system, self.drive, params, self.steady_targets())
 
     def model(self, params):
         """The model evaluation its residuals read: ``(outputs, ok)`` of :meth:`steady_outputs`."""
@@ -401,3 +398,47 @@ class StaticCurveExperiment(eqx.Module):
     @property
     def size(self) -> int:
         return int(np.size(self.x))
+
+
+def steady_outputs(system, drive: str, params, targets: dict):
+    """``(outputs, ok)`` of ``system`` at the inputs ``targets`` [SI] (every input channel, one
+    array entry per point): the model's steady outputs [SI] (name -> array) and whether its
+    steady state converged to a physical one. The continuation's steady state ``x*`` (no
+    gradient; :func:`jaxsv.analysis.static_curves.steady_states` from the rest state at zero
+    ``drive``) is followed by one Newton step with gradients, ``x* - J^-1 f(x*, p)`` with ``J``
+    held constant: at convergence its value is ``x*`` and its derivative the implicit function
+    theorem's ``-J^-1 df/dp`` (as in :func:`jaxsv.analysis.operating_point`). The system's free
+    integrators are held there, as the continuation holds them."""
+    from jaxsv.analysis.operating_point import _RATE_SCALE
+    from jaxsv.analysis.static_curves import physical_pressures, steady_states
+    from jaxsv.linalg import solve
+
+    frozen, fixed = jax.lax.stop_gradient((params, targets))  # targets may carry tangents (sweeps)
+    guess = steady_states(system, frozen, fixed[drive], inputs={k: v for k, v in fixed.items() if k != drive})
+    scale = jax.lax.stop_gradient(system.state_scales(params))
+    held = jnp.asarray([n in system.free_integrators for n in system.state_names])
+
+    def one(u, x_star):
+        f = lambda z, p: system.rhs(0.0, z * scale, u, p) / scale / _RATE_SCALE
+        z = x_star / scale
+        J = jnp.where(held[:, None], jnp.eye(z.shape[0]), jax.lax.stop_gradient(jax.jacfwd(f)(z, frozen)))
+        x = (z - solve(J, jnp.where(held, 0.0, f(z, params)))) * scale
+        return system.outputs(0.0, x, u, params), physical_pressures(system, x, params)
+
+    outputs, ok = jax.vmap(one)(targets, jax.lax.stop_gradient(guess.states))
+    return outputs, ok & guess.ok
+
+
+def pooled_steady_outputs(experiments, params) -> list:
+    """The model evaluations (``(outputs, ok)`` of :meth:`StaticCurveExperiment.steady_outputs`)
+    of ``experiments`` of one ``pool_key()``, from one :func:`steady_outputs` call on all their
+    points: one continuation of steady states to trace and compile where each experiment
+    would have its own (a flow, a flow-against-pressure, a pressure and a leakage curve of a
+    joint fit: two, one per bench set-up)."""
+    _, system, drive = experiments[0].pool_key()
+    targets = [e.steady_targets() for e in experiments]
+    outputs, ok = steady_outputs(system, drive, params, {k: jnp.concatenate([t[k] for t in targets]) for k in targets[0]})
+    ends = np.cumsum([t[drive].shape[0] for t in targets])
+    starts = ends - np.asarray([t[drive].shape[0] for t in targets])
+    return [(jax.tree_util.tree_map(lambda v, a=a, b=b: v[a:b], outputs), ok[a:b]) for a, b in zip(starts, ends)]
+

@@ -148,6 +148,11 @@ class SweepExperiment(StaticCurveExperiment):
         and a leakage) share it, whatever their outputs and lags."""
         return ("sweep", self.system, self.drive, self.friction, self.velocity, self.position, np.asarray(self.x).tobytes())
 
+    def pool_key(self):
+        """None: a sweep's points move with the parameters (through the play) and are read
+        through its lag, so it pools with no other experiment (:func:`identification.experiments.shared_models`)."""
+        return None
+
     def _through_play(self, params):
         """This sweep with its nodes the recorded currents through the friction play [A]."""
         return eqx.tree_at(lambda e: e.nodes, self, play(self.x, self.half_width(params)))

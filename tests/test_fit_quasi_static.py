@@ -65,8 +65,8 @@ def test_outputs_of_one_recording_share_its_steady_states(moog31):
     leakage = SweepExperiment(blocked, "current", "Q_supply", t, i, np.full(41, 1e-5), 1e-7, lagged=True, tau=1.0,
                               name="leakage")
     other = SweepExperiment(blocked, "current", "P_L", t, 0.5 * i, 5e5 * i, 1e5, name="other recording")
-    assert shared_models([pressure, leakage, other]) == (0, 0, 2)
-    assert shared_models([leakage, pressure]) == (0, 0)
+    assert shared_models([pressure, leakage, other]) == ((0, 0), (0, 0), (2, 2))  # sweeps pool with no other
+    assert shared_models([leakage, pressure]) == ((0, 0), (0, 0))
 
 
 def test_friction_offset_is_what_a_simulated_sliding_spool_lags(moog31):

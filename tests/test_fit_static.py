@@ -18,6 +18,7 @@ import jaxsv
 from identification.experiments import StaticCurveExperiment, residuals_of, shared_models
 from identification.fit import FitError, _Objective, _value_and_jacobian, fit
 from identification.free import free_parameters
+from jaxsv import parameters as P
 from jaxsv.linalg import solve
 from jaxsv.systems import PressureLoad
 
@@ -105,23 +106,37 @@ def test_static_experiment_solves_each_distinct_current_once_and_refuses_non_con
         fit(moog31, [e], ["ports.w"], max_iterations=2)
 
 
-def test_curves_at_the_same_currents_share_one_continuation_of_steady_states(moog31, flow_system, monkeypatch):
+def test_curves_of_one_bench_set_up_share_one_continuation_of_steady_states(moog31, flow_system, monkeypatch):
+    """Curves at the same currents read one model evaluation; curves of the same set-up at other
+    currents, or against load pressure, are evaluated in the same call (one continuation over
+    all their points); another set-up has its own. The pooled residuals and their derivative
+    are each curve's own."""
+    from jaxsv.analysis import static_curves
+
     i = np.linspace(-4e-3, 4e-3, 9)
     flow = StaticCurveExperiment(flow_system, "current", "Q_L", i, 2.0e-2 * i, 1e-6, name="flow")
     leak = StaticCurveExperiment(flow_system, "current", "Q_supply", i[::-1], np.full(9, 1e-5), 1e-7, name="leakage")
     other = StaticCurveExperiment(flow_system, "current", "Q_L", 0.5 * i, 1.0e-2 * i, 1e-6, name="flow, other currents")
-    es = (flow, leak, other)
+    dp = np.linspace(-10e6, 10e6, 5)
+    drop = StaticCurveExperiment(flow_system, "current", "Q_L", dp, np.full(5, 5e-4), 1e-6, name="flow against load",
+                                 sweep="load_pressure", inputs={"current": 5e-3})
+    blocked = StaticCurveExperiment(jaxsv.family.get_family(moog31).bench_systems()[1], "current", "P_L", 0.1 * i,
+                                    1e9 * i, 1e5, name="pressure")
+    es = (flow, leak, other, drop, blocked)
     shared = shared_models(es)
-    assert shared == (0, 0, 2)  # the same currents in another order share; other currents do not
-    calls = []
-    model = StaticCurveExperiment.model
-    monkeypatch.setattr(StaticCurveExperiment, "model", lambda self, p: calls.append(self.name) or model(self, p))
-    jax.make_jaxpr(lambda p: residuals_of(es, p, shared))(moog31)
-    assert calls == ["flow", "flow, other currents"]
+    assert shared == ((0, 0), (0, 0), (0, 2), (0, 3), (4, 4))  # (pool, model) of each
+    calls, continuation = [], static_curves.steady_states
+    monkeypatch.setattr(static_curves, "steady_states", lambda system, *a, **k: calls.append(system) or continuation(system, *a, **k))
+    w = P.get(moog31, "ports.w")
+    by_width = lambda f: jax.jit(lambda w: jax.jvp(lambda v: f(P.replace(moog31, "ports.w", v)), (w,), (w,)))(w)
+    pooled = by_width(lambda p: residuals_of(es[:4], p, shared[:4]))
+    assert calls == [flow_system]  # one continuation for the four curves on the open ports
     monkeypatch.undo()
-    ours = jax.jit(lambda p: residuals_of(es[:2], p, shared[:2]))(moog31)  # one continuation for both
-    assert ours.shape == (18,) and np.all(np.isfinite(ours))
-    np.testing.assert_allclose(ours[9:], leak.residuals(moog31), rtol=1e-12, atol=1e-9)  # its own continuation
+    alone = by_width(lambda p: residuals_of((flow, drop), p))  # without sharing: each on its own continuation
+    assert pooled[0].shape == (32,) and np.all(np.isfinite(pooled[1]))
+    for k in (0, 1):  # value, derivative by the port width (d r / d ln w)
+        np.testing.assert_allclose(np.concatenate([pooled[k][:9], pooled[k][27:]]), alone[k], rtol=1e-10, atol=1e-9)
+    assert np.max(np.abs(pooled[1])) > 1.0  # the port width moves the flow curves
 
 
 def _eng(v):
