@@ -31,8 +31,10 @@ def smooth_pos(x, width):
 
     Equals ``x`` for ``x >> width`` and decays to zero like ``width * exp(x / width)`` for
     ``x << -width``; at ``x = 0`` it is ``width * ln 2``. Units: those of ``x`` and ``width``.
+    The softplus is :func:`_softplus_and_logistic`'s: derivatives exact to every order, in
+    fewer operations than ``jnp.logaddexp``'s.
     """
-    return width * jnp.logaddexp(x / width, 0.0)
+    return width * _softplus_and_logistic(x / width)[0]
 
 
 def smooth_abs(x, width):

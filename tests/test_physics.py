@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.special
 
 from jaxsv import physics
 
@@ -53,6 +54,25 @@ def test_smooth_pos_and_friction_limits():
     np.testing.assert_allclose(physics.smooth_pos(0.0, w), w * np.log(2.0))
     np.testing.assert_allclose(physics.coulomb_friction(1.0, 5.0, 1e-4), -5.0)
     assert np.isfinite(jax.grad(physics.coulomb_friction)(0.0, 5.0, 1e-4))
+
+
+def test_smooth_pos_is_its_softplus_definition_with_exact_derivatives():
+    """``smooth_pos`` equals ``width * logaddexp(x / width, 0)`` from deep below to far above its
+    width (no overflow at ``|x / width| = 1e3``); its first and second derivatives are the
+    logistic and ``logistic (1 - logistic) / width``, also at ``x = 0`` exactly (where autodiff
+    through ``|x|`` and ``max`` would give a second derivative of 0)."""
+    w = 1e-6
+    x = jnp.concatenate([w * jnp.linspace(-40.0, 40.0, 801), jnp.asarray([-1e-3, 1e-3, 0.0])])
+    np.testing.assert_allclose(physics.smooth_pos(x, w), w * jnp.logaddexp(x / w, 0.0), rtol=1e-14, atol=1e-30)
+    d1 = jax.vmap(jax.grad(lambda xx: physics.smooth_pos(xx, w)))(x)
+    d2 = jax.vmap(jax.grad(jax.grad(lambda xx: physics.smooth_pos(xx, w))))(x)
+    logistic = scipy.special.expit(np.asarray(x) / w)  # 1 / (1 + exp(-x / w)), without overflow
+    np.testing.assert_allclose(d1, logistic, rtol=1e-13, atol=1e-300)
+    np.testing.assert_allclose(d2, logistic * (1.0 - logistic) / w, rtol=1e-12, atol=1e-300)
+    assert float(d2[-1]) == pytest.approx(0.25 / w, rel=1e-14)
+    dw = jax.grad(physics.smooth_pos, argnums=1)(2e-6, w)  # in the width too: softplus(s) - s logistic(s)
+    s = 2.0
+    assert float(dw) == pytest.approx(np.log1p(np.exp(s)) - s / (1.0 + np.exp(-s)), rel=1e-13)
 
 
 def test_stop_force_engages_only_beyond_the_stop():
