@@ -31,10 +31,10 @@ def smooth_pos(x, width):
 
     Equals ``x`` for ``x >> width`` and decays to zero like ``width * exp(x / width)`` for
     ``x << -width``; at ``x = 0`` it is ``width * ln 2``. Units: those of ``x`` and ``width``.
-    The softplus is :func:`_softplus_and_logistic`'s: derivatives exact to every order, in
-    fewer operations than ``jnp.logaddexp``'s.
+    The softplus is :func:`_softplus`: derivatives exact to every order, in fewer operations
+    than ``jnp.logaddexp``'s.
     """
-    return width * _softplus_and_logistic(x / width)[0]
+    return width * _softplus(x / width)
 
 
 def smooth_abs(x, width):
@@ -145,6 +145,20 @@ def _softplus_and_logistic_jvp(primals, tangents):
     (z,), (dz,) = primals, tangents
     sp, lg = _softplus_and_logistic(z)
     return (sp, lg), (lg * dz, lg * (1.0 - lg) * dz)
+
+
+@jax.custom_jvp
+def _softplus(z):
+    """The softplus of :func:`_softplus_and_logistic` alone (a program that does not
+    differentiate it computes no logistic); its derivatives are that function's."""
+    return jnp.maximum(z, 0.0) + jnp.log1p(jnp.exp(-jnp.abs(z)))
+
+
+@_softplus.defjvp
+def _softplus_jvp(primals, tangents):
+    (z,), (dz,) = primals, tangents
+    sp, lg = _softplus_and_logistic(z)
+    return sp, lg * dz
 
 
 def _fourth_root(x):
