@@ -162,11 +162,11 @@ class Family:
         """Dotted parameter name of the power circuit's supply pressure (``"supply.pressure"``)."""
         return f"{self.power_circuit().supply}.pressure"
 
-    def power_supply(self, params):
-        """The power circuit's :class:`jaxsv.parts.HydraulicContext` (oil, ``Ps``, ``Pr``)."""
-        from .parts import circuit_context
-
-        return circuit_context(params, self.power_circuit())
+    def supply_pressures(self, params):
+        """``(Ps, Pr)``: the power circuit's supply and return pressure [Pa] (parameters, read
+        directly: no oil state computed, as :func:`jaxsv.parts.circuit_context` would)."""
+        supply = getattr(params, self.power_circuit().supply)
+        return supply.pressure, supply.return_pressure
 
     def rated(self, params):
         """The rated bench command [A] of ``params`` (the parameter ``bench.rated``)."""

@@ -188,8 +188,8 @@ def test_static_curves_agree_with_operating_points(case):
     np.testing.assert_allclose(c["x_v"][-1], no_load.outputs(0.0, op.x, op.u, p)["x_v"], rtol=1e-8)
     near = st.pressure_curve(blocked, p, jnp.linspace(-1e-4 * ir, 1e-4 * ir, 3))
     assert bool(jnp.all(near.ok)) and np.all(np.diff(np.asarray(near["P_L"])) > 0)
-    supply = fam.power_supply(p)
-    assert float(jnp.max(jnp.abs(near["P_L"]))) < float(supply.Ps - supply.Pr)
+    Ps, Pr = fam.supply_pressures(p)
+    assert float(jnp.max(jnp.abs(near["P_L"]))) < float(Ps - Pr)
 
 
 def test_faults_are_healthy_at_zero_and_local(case):

@@ -484,8 +484,8 @@ def static_experiments(a, spec, noise, kw, given=None, params=None, select=()) -
         if x in _PRESSURE_AXES:
             fixed = _fixed_drive(table, path, setup, drive, x, c.label)
             if x == "valve_pressure_drop":  # Merritt sec. 5.2: P_v = P_s - P_r - |P_L|, P_L of the current's sign
-                ctx = get_family(params).power_supply(params)
-                xs = np.sign(fixed) * (float(ctx.Ps) - float(ctx.Pr) - xs)
+                Ps, Pr = get_family(params).supply_pressures(params)
+                xs = np.sign(fixed) * (float(Ps) - float(Pr) - xs)
             inputs, sweep = {**{k: v for k, v in const.items() if k != "load_pressure"}, drive: fixed}, "load_pressure"
         sigma = noise[y][0] if y in noise else c.noise_estimate()
         out.append((StaticCurveExperiment(system, drive, OUTPUT_OF[y], jnp.asarray(xs), jnp.asarray(ys), jnp.asarray(sigma),

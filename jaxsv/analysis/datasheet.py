@@ -10,6 +10,7 @@ current-driven valve (the bench set-up); ``drive`` chooses the input of the freq
 
 from __future__ import annotations
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -101,6 +102,13 @@ def _at_conditions(params, supply_pressure, temperature):
     return params
 
 
+@eqx.filter_jit  # one program (evaluated eagerly, the model was some fifty small ones)
+def _steady_residual(system, x, u, params):
+    """The operating point's residual at ``x``: the largest scaled state rate,
+    ``max |dx/dt / scale| / _RATE_SCALE``."""
+    return jnp.max(jnp.abs(system.rhs(0.0, x, u, params) / system.state_scales(params) / _RATE_SCALE))
+
+
 def _null_state(system, params, current_system, x_current, i0):
     """State and inputs of ``system`` (drive ``voltage`` or ``current``) at the null from the
     null state of the current-driven ``current_system``: the same states plus the coil current
@@ -113,8 +121,7 @@ def _null_state(system, params, current_system, x_current, i0):
         raise ValueError(f"cannot build the null state of {type(system).__name__}: states {missing} unknown")
     x = jnp.stack([x_current[names_c.index(n)] if n in names_c else jnp.asarray(i0, dtype=jnp.float64)
                    for n in system.state_names])
-    scale = system.state_scales(params)
-    res = float(jnp.max(jnp.abs(system.rhs(0.0, x, u, params) / scale / _RATE_SCALE)))
+    res = float(_steady_residual(system, x, u, params))
     if not np.isfinite(res) or res > 1e-6:
         raise OperatingPointError(f"the null state of the {drive}-driven valve is not steady (residual {res:.2e})")
     return x, u, drive

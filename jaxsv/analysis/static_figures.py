@@ -174,8 +174,8 @@ def pressure_gain(system: System, params, *, start=0.0, i_rated=None, fraction=0
     secant ``2 fraction (Ps - Pr) / (i_high - i_low)``.
     """
     ir = float(rated_current(params, i_rated))
-    supply = family.get_family(params).power_supply(params)
-    dP = float(supply.Ps - supply.Pr)
+    Ps, Pr = family.get_family(params).supply_pressures(params)
+    dP = float(Ps - Pr)
     target = fraction * dP
     start = float(start)
     h = 1e-5 * ir  # x_v ~ nm: well inside the edge rounding, where P_L(i) is still linear

@@ -186,8 +186,8 @@ def run_static(a) -> int:
         return 0
 
     if a.curve == "family":
-        supply = get_family(params).power_supply(params)
-        dP = float(supply.Ps - supply.Pr)
+        Ps, Pr = get_family(params).supply_pressures(params)
+        dP = float(Ps - Pr)
         pmax = a.max_load_pressure_MPa * 1e6 if a.max_load_pressure_MPa is not None else 0.95 * dP
         if a.currents_mA is not None:
             currents = np.array(_float_list(a.currents_mA, "--currents-mA")) * 1e-3
