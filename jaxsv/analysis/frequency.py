@@ -115,13 +115,15 @@ def _refine(fn, f_lo, f_hi, steps: int = 4):
     """Newton on log f for fn(f) = 0, started by linear interpolation on [f_lo, f_hi]."""
     g = lambda lf: fn(jnp.exp(lf))
     a, b = jnp.log(f_lo), jnp.log(f_hi)
-    ga, gb = g(a), g(b)
-    lf = jnp.where(gb != ga, a - ga * (b - a) / (gb - ga), a)
-    for _ in range(steps):
+    ga, gb = jax.vmap(g)(jnp.stack([a, b]))  # one copy of the response in the program, not two
+
+    def newton(_, lf):  # a loop, not unrolled: one copy of the response's derivative, not `steps`
         val, slope = jax.jvp(g, (lf,), (jnp.ones_like(lf),))
         lf = lf - val / jnp.where(slope != 0, slope, 1.0)
-        lf = jnp.clip(lf, jax.lax.stop_gradient(a), jax.lax.stop_gradient(b))
-    return jnp.exp(lf)
+        return jnp.clip(lf, jax.lax.stop_gradient(a), jax.lax.stop_gradient(b))
+
+    lf = jnp.where(gb != ga, a - ga * (b - a) / (gb - ga), a)
+    return jnp.exp(jax.lax.fori_loop(0, steps, newton, lf))
 
 
 @persistent_jit  # one program per model shape, not one per eager operation (tens of them, ~5 s); stored (program_cache)
@@ -139,20 +141,22 @@ def servo_metrics(ss: StateSpace, input: str | None = None, output: str | None =
     h = _response_fn(m, method)
     hf = lambda fr: h(2.0 * jnp.pi * fr) / h0
     bd = _to_bode(f, jax.vmap(hf)(f), jnp.ones((), jnp.complex128))
-    mag_fn = lambda fr: 20.0 * jnp.log10(jnp.abs(hf(fr))) + 3.0
-    # phase relative to DC: the angle of h / h0 is continuous until it passes -180 deg
-    ph_fn = lambda fr: jnp.rad2deg(jnp.angle(hf(fr))) + 90.0
 
-    def crossing(values, fn):
+    def crossing_fn(fr, which):  # 0: magnitude + 3 dB, 1: phase + 90 deg, from one evaluation of the response
+        hv = hf(fr)
+        # phase relative to DC: the angle of h / h0 is continuous until it passes -180 deg
+        return jnp.where(which == 0, 20.0 * jnp.log10(jnp.abs(hv)) + 3.0, jnp.rad2deg(jnp.angle(hv)) + 90.0)
+
+    def crossing(values, which):
         below = values < 0
         idx = jnp.argmax(below)
         found = jnp.any(below) & (idx > 0)
         i = jnp.maximum(idx, 1)
-        fc = _refine(fn, f[i - 1], f[i])
+        fc = _refine(lambda fr: crossing_fn(fr, which), f[i - 1], f[i])
         return jnp.where(found, fc, jnp.nan)
 
-    bw3 = crossing(bd.magnitude_dB + 3.0, mag_fn)
-    bw90 = crossing(bd.phase_deg + 90.0, ph_fn)
+    # both crossings in one batch: one copy of the response and its refinement in the program
+    bw3, bw90 = jax.vmap(crossing)(jnp.stack([bd.magnitude_dB + 3.0, bd.phase_deg + 90.0]), jnp.arange(2))
     k = jnp.argmax(bd.magnitude_dB)
     peak = jnp.maximum(bd.magnitude_dB[k], 0.0)
     return ServoMetrics(bw3, bw90, peak, jnp.where(bd.magnitude_dB[k] > 0, f[k], jnp.nan), h0)
