@@ -441,4 +441,3 @@ def pooled_steady_outputs(experiments, params) -> list:
     ends = np.cumsum([t[drive].shape[0] for t in targets])
     starts = ends - np.asarray([t[drive].shape[0] for t in targets])
     return [(jax.tree_util.tree_map(lambda v, a=a, b=b: v[a:b], outputs), ok[a:b]) for a, b in zip(starts, ends)]
-
