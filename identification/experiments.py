@@ -438,6 +438,7 @@ def pooled_steady_outputs(experiments, params) -> list:
     _, system, drive = experiments[0].pool_key()
     targets = [e.steady_targets() for e in experiments]
     outputs, ok = steady_outputs(system, drive, params, {k: jnp.concatenate([t[k] for t in targets]) for k in targets[0]})
-    ends = np.cumsum([t[drive].shape[0] for t in targets])
-    starts = ends - np.asarray([t[drive].shape[0] for t in targets])
+    sizes = np.asarray([t[drive].shape[0] for t in targets])
+    ends = np.cumsum(sizes)
+    starts = ends - sizes
     return [(jax.tree_util.tree_map(lambda v, a=a, b=b: v[a:b], outputs), ok[a:b]) for a, b in zip(starts, ends)]
